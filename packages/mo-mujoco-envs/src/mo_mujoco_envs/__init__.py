@@ -1,0 +1,3 @@
+"""The seven PGMORL multi-objective MuJoCo environments."""
+
+__version__ = "0.1.0"
