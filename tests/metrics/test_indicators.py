@@ -1,0 +1,109 @@
+"""sparsity, expected_utility, maximum_utility_loss, igd, cardinality: hand-computed values."""
+
+import hypothesis.extra.numpy as hnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mo_metrics import (
+    cardinality,
+    expected_utility,
+    igd,
+    maximum_utility_loss,
+    sparsity,
+    uniform_weights,
+)
+
+FAST = settings.get_profile("mo-metrics")
+
+
+# --- sparsity (Definition 2) -------------------------------------------------------------------
+
+
+def test_sparsity_is_mean_squared_neighbour_distance_on_a_2d_front():
+    # Fig. 2(b) of the paper: four points, S = (d0^2 + d1^2 + d2^2) / 3.
+    front = np.array([[0.0, 4.0], [1.0, 3.0], [2.0, 2.0], [4.0, 0.0]])
+    d2 = np.sum(np.diff(front, axis=0) ** 2, axis=1)  # 2, 2, 8
+    assert sparsity(front) == pytest.approx(d2.sum() / 3) == pytest.approx(4.0)
+
+
+def test_sparsity_sorts_each_objective_separately():
+    # Definition 2 sorts every objective on its own: objective 0 gaps 1, 1; objective 1 gaps
+    # 1, 1 (not the row order's 2, -1): (1 + 1 + 1 + 1) / 2.
+    assert sparsity([[0, 0], [1, 2], [2, 1]]) == pytest.approx(2.0)
+    # Three objectives: gaps (1, 2), (3, 1), (0, 0) -> (1 + 4 + 9 + 1 + 0 + 0) / 2.
+    assert sparsity([[0, 0, 5], [1, 3, 5], [3, 4, 5]]) == pytest.approx(7.5)
+
+
+@pytest.mark.parametrize("points", [[], np.empty((0, 2)), [[1.0, 2.0]]])
+def test_sparsity_of_fewer_than_two_points_is_zero(points):
+    assert sparsity(points) == 0.0
+
+
+@FAST
+@given(
+    hnp.arrays(
+        np.float64,
+        st.tuples(st.integers(2, 12), st.integers(1, 4)),
+        elements=st.floats(-10, 10, allow_nan=False),
+    ),
+    st.randoms(use_true_random=False),
+)
+def test_sparsity_ignores_row_order(points, random):
+    order = list(range(len(points)))
+    random.shuffle(order)
+    assert sparsity(points[order]) == pytest.approx(sparsity(points), rel=1e-12, abs=1e-12)
+
+
+# --- utility-based metrics ---------------------------------------------------------------------
+
+
+def test_expected_utility_by_hand():
+    front = [[1.0, 0.0], [0.0, 1.0], [0.6, 0.6]]
+    weights = [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]
+    # best utilities: 1.0, 0.6, 1.0
+    assert expected_utility(front, weights) == pytest.approx(2.6 / 3)
+    assert expected_utility(front, [0.5, 0.5]) == pytest.approx(0.6)  # one weight vector
+
+
+def test_expected_utility_is_monotone_in_the_front():
+    weights = uniform_weights(3, 10)
+    small = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    assert expected_utility([*small, [0.0, 0.0, 1.0]], weights) > expected_utility(small, weights)
+
+
+def test_maximum_utility_loss_by_hand():
+    front = [[1.0, 0.0], [0.0, 1.0]]
+    reference = [[1.0, 0.0], [0.0, 1.0], [0.8, 0.8]]
+    weights = [[1.0, 0.0], [0.5, 0.5], [0.25, 0.75]]
+    # losses: 0, 0.8 - 0.5, 0.8 - 0.75
+    assert maximum_utility_loss(front, reference, weights) == pytest.approx(0.3)
+    assert maximum_utility_loss(reference, reference, weights) == 0.0
+    # A front better than the reference everywhere has a negative loss.
+    assert maximum_utility_loss([[2.0, 2.0]], reference, weights) == pytest.approx(-1.0)
+
+
+# --- igd and cardinality -----------------------------------------------------------------------
+
+
+def test_igd_by_hand():
+    assert igd([[0.0, 0.0]], [[3.0, 4.0], [0.0, 0.0]]) == pytest.approx(2.5)
+    reference = [[0.0, 1.0], [1.0, 0.0]]
+    assert igd(reference, reference) == 0.0
+    # Each reference point takes its own nearest front point.
+    assert igd([[0.0, 2.0], [1.0, 0.5]], reference) == pytest.approx(0.75)
+
+
+def test_igd_handles_many_points_in_blocks():
+    rng = np.random.default_rng(0)
+    front, reference = rng.random((1500, 2)), rng.random((900, 2))
+    brute = np.sqrt(((reference[:, None] - front[None]) ** 2).sum(axis=2)).min(axis=1).mean()
+    assert igd(front, reference) == pytest.approx(brute, rel=1e-12)
+
+
+def test_cardinality_counts_distinct_nondominated_points():
+    assert cardinality([[1, 2], [2, 1], [2, 1], [0, 0]]) == 2
+    assert cardinality([[1, 2], [2, 1], [0, 0]], maximise=False) == 1
+    assert cardinality(np.empty((0, 2))) == 0
+    assert type(cardinality([[1.0]])) is int

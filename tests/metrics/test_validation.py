@@ -1,0 +1,153 @@
+"""Bad input raises ValueError naming the argument and saying what was expected."""
+
+import numpy as np
+import pytest
+
+from mo_metrics import (
+    cardinality,
+    expected_utility,
+    hypervolume,
+    hypervolume_contributions,
+    igd,
+    is_nondominated,
+    maximum_utility_loss,
+    pareto_front,
+    sparsity,
+)
+
+GOOD = np.array([[1.0, 2.0], [2.0, 1.0]])
+WEIGHTS = np.array([[0.5, 0.5]])
+
+# Every function taking a point set, with the point set as its first argument.
+POINT_FUNCTIONS = {
+    "hypervolume": lambda p: hypervolume(p, ref=[0.0, 0.0]),
+    "hypervolume_contributions": lambda p: hypervolume_contributions(p, ref=[0.0, 0.0]),
+    "is_nondominated": lambda p: is_nondominated(p),
+    "pareto_front": lambda p: pareto_front(p),
+    "sparsity": lambda p: sparsity(p),
+    "cardinality": lambda p: cardinality(p),
+}
+FRONT_FUNCTIONS = {
+    "expected_utility": lambda f: expected_utility(f, WEIGHTS),
+    "maximum_utility_loss": lambda f: maximum_utility_loss(f, GOOD, WEIGHTS),
+    "igd": lambda f: igd(f, GOOD),
+}
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("name", sorted(POINT_FUNCTIONS))
+def test_points_must_be_finite(name, bad):
+    points = GOOD.copy()
+    points[1, 0] = bad
+    with pytest.raises(
+        ValueError, match=r"points must contain only finite values; found .* \(1, 0\)"
+    ):
+        POINT_FUNCTIONS[name](points)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+@pytest.mark.parametrize("name", sorted(FRONT_FUNCTIONS))
+def test_fronts_must_be_finite(name, bad):
+    front = GOOD.copy()
+    front[0, 1] = bad
+    with pytest.raises(ValueError, match="front must contain only finite values"):
+        FRONT_FUNCTIONS[name](front)
+
+
+@pytest.mark.parametrize(
+    ("points", "got"),
+    [([1.0, 2.0], "1-D array of shape \\(2,\\)"), (np.ones((2, 2, 2)), "3-D array"), (3.0, "0-D")],
+)
+@pytest.mark.parametrize("name", sorted(POINT_FUNCTIONS))
+def test_points_must_be_2d(name, points, got):
+    with pytest.raises(ValueError, match=f"points must be a 2-D array of shape .*; got a {got}"):
+        POINT_FUNCTIONS[name](points)
+
+
+@pytest.mark.parametrize("name", sorted(FRONT_FUNCTIONS))
+def test_fronts_must_be_2d(name):
+    with pytest.raises(ValueError, match="front must be a 2-D array"):
+        FRONT_FUNCTIONS[name]([1.0, 2.0])
+
+
+@pytest.mark.parametrize("function", [hypervolume, hypervolume_contributions])
+def test_ref_length_must_match_the_objectives(function):
+    # The crash reported in morl-baselines: a reference point of the wrong length.
+    with pytest.raises(
+        ValueError,
+        match=r"ref must have one value per objective: expected length 2 .* got length 3",
+    ):
+        function(GOOD, ref=[0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match=r"ref must be a 1-D array .* shape \(1, 2\)"):
+        function(GOOD, ref=[[0.0, 0.0]])
+    with pytest.raises(ValueError, match="ref must contain only finite values"):
+        function(GOOD, ref=[0.0, np.nan])
+    with pytest.raises(ValueError, match="ref must have one value per objective"):
+        function(np.empty((0, 3)), ref=[0.0, 0.0])
+
+
+def test_maximise_must_be_bools_of_the_right_length():
+    with pytest.raises(
+        ValueError, match="maximise must be a bool or one bool per objective: expected length 2"
+    ):
+        hypervolume(GOOD, ref=[0, 0], maximise=[True, False, True])
+    with pytest.raises(ValueError, match="maximise must be a bool or a sequence of bools"):
+        is_nondominated(GOOD, maximise="yes")
+    with pytest.raises(ValueError, match="maximise must be a bool"):
+        is_nondominated(GOOD, maximise=[1, 0])
+
+
+@pytest.mark.parametrize("empty", [[], np.empty((0, 2))])
+def test_empty_sets_are_rejected_where_the_metric_is_undefined(empty):
+    with pytest.raises(ValueError, match="front must contain at least one point"):
+        expected_utility(empty, WEIGHTS)
+    with pytest.raises(ValueError, match="front must contain at least one point"):
+        igd(empty, GOOD)
+    with pytest.raises(ValueError, match="reference_front must contain at least one point"):
+        igd(GOOD, empty)
+    with pytest.raises(ValueError, match="reference_front must contain at least one point"):
+        maximum_utility_loss(GOOD, empty, WEIGHTS)
+    with pytest.raises(ValueError, match="ref must have at least one value"):
+        hypervolume([], ref=[])
+
+
+def test_reference_front_objectives_must_match():
+    with pytest.raises(
+        ValueError, match=r"reference_front must have 2 objectives \(columns\); got shape \(1, 3\)"
+    ):
+        igd(GOOD, [[1.0, 2.0, 3.0]])
+
+
+@pytest.mark.parametrize(
+    ("weights", "message"),
+    [
+        ([[1.2, -0.2]], "weights must be non-negative; row 0 has -0.2 in column 1"),
+        ([[0.5, 0.5], [0.7, 0.7]], "weights must be normalised .* row 1 sums to 1.4"),
+        (
+            [[1.0, 0.0, 0.0]],
+            r"weights must have one entry per objective: expected 2 columns, got shape \(1, 3\)",
+        ),
+        (np.empty((0, 2)), "weights must contain at least one weight vector"),
+        ([[np.nan, 1.0]], "weights must contain only finite values"),
+        (np.ones((1, 1, 2)) / 2, "weights must be a 1-D weight vector or a 2-D array"),
+    ],
+)
+def test_weights_must_be_on_the_simplex(weights, message):
+    with pytest.raises(ValueError, match=message):
+        expected_utility(GOOD, weights)
+    with pytest.raises(ValueError, match=message):
+        maximum_utility_loss(GOOD, GOOD, weights)
+
+
+def test_non_numeric_input_is_a_value_error():
+    with pytest.raises(ValueError, match="points must be numeric"):
+        hypervolume([["a", "b"]], ref=[0, 0])
+    with pytest.raises(ValueError, match="points must be a numeric array-like"):
+        is_nondominated([[1.0, 2.0], [1.0]])
+    with pytest.raises(ValueError, match="points must be real-valued"):
+        sparsity(np.array([[1 + 1j, 2.0]]))
+
+
+def test_points_need_an_objective():
+    with pytest.raises(ValueError, match="points must have at least one objective"):
+        is_nondominated(np.empty((3, 0)))
