@@ -10,8 +10,13 @@ same").
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 def _doc(text: str) -> dict[str, str]:
@@ -63,7 +68,9 @@ class PPOConfig:
     )
     torch_threads: int = field(
         default=1,
-        metadata=_doc("torch intra-op threads (1 is as fast for these small nets; physics gets the rest)"),
+        metadata=_doc(
+            "torch intra-op threads (1 is as fast for these small nets; physics gets the rest)"
+        ),
     )
 
     def __post_init__(self) -> None:
@@ -99,3 +106,291 @@ def _check_positive(obj: Any, *names: str) -> None:
 def field_docs(cls: type) -> dict[str, str]:
     """Map each field of a config dataclass to its one-line doc."""
     return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls)}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What to train on, for how long, and how objective vectors are measured."""
+
+    env_id: str = field(
+        default="mo-HalfCheetah-v2", metadata=_doc("environment id (see `pgmm envs`)")
+    )
+    total_steps: int = field(
+        default=400_000,
+        metadata=_doc("env-step budget for learning (evaluation steps are counted separately)"),
+    )
+    seed: int = field(default=0, metadata=_doc("seed of every random stream (same seed, same run)"))
+    eval_episodes: int = field(
+        default=1,
+        metadata=_doc("deterministic evaluation episodes per policy when measuring F(π)"),
+    )
+    objective_estimate: str = field(
+        default="evaluate",
+        metadata=_doc(
+            "how F(π) is measured: 'evaluate' (deterministic episodes, raw undiscounted returns, "
+            "as PGMORL) or 'rollout' (mean raw return of the episodes completed while sampling)"
+        ),
+    )
+    ref_point: tuple[float, ...] | None = field(
+        default=None, metadata=_doc("hypervolume reference point (default: the origin)")
+    )
+    positive_front_only: bool = field(
+        default=True,
+        metadata=_doc("as PGMORL, leave objective vectors with a negative entry out of HV/S"),
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "total_steps", "eval_episodes")
+        if self.seed < 0:
+            raise ValueError(f"seed: expected a non-negative integer, got {self.seed}")
+        if self.objective_estimate not in ("evaluate", "rollout"):
+            raise ValueError(
+                "objective_estimate: expected 'evaluate' or 'rollout', "
+                f"got {self.objective_estimate!r}"
+            )
+
+
+@dataclass(frozen=True)
+class PGMetaMORLConfig:
+    """PG-Meta-MORL (Algorithms 2-4 of the paper) on top of the PPO core."""
+
+    num_tasks: int = field(
+        default=6, metadata=_doc("n: preferences (tasks) adapted to per iteration")
+    )
+    adaptation_updates: int = field(
+        default=1,
+        metadata=_doc("PPO updates on D from θ per task (Eq. 1, Alg. 2 lines 7-8)"),
+    )
+    augment_preferences: int = field(
+        default=4,
+        metadata=_doc("M of Algorithm 3: random preferences per adapted policy (0 disables it)"),
+    )
+    augment_epochs: int = field(
+        default=1,
+        metadata=_doc(
+            "passes over D_i for each Algorithm 3 step (one gradient 'step' of the paper)"
+        ),
+    )
+    augment_estimate: str = field(
+        default="surrogate",
+        metadata=_doc(
+            "F of Algorithm 3's policies: 'surrogate' (importance-weighted advantages on D_i, "
+            "no interaction) or 'evaluate' (evaluation episodes, counted as evaluation steps)"
+        ),
+    )
+    meta_updates: int = field(
+        default=1, metadata=_doc("first-order PPO updates of θ on the adapted data (Eq. 2)")
+    )
+    candidates: int = field(
+        default=50,
+        metadata=_doc("M of Algorithm 4: evenly spaced candidates (plus as many random ones)"),
+    )
+    eta: float = field(
+        default=0.5, metadata=_doc("η: weight of sparsity in the hybrid metric H − η·S")
+    )
+    prediction_window: int = field(
+        default=3,
+        metadata=_doc("iterations of R the improvement model is fitted on (recent ones)"),
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "num_tasks", "adaptation_updates", "augment_epochs")
+        _check_positive(self, "meta_updates", "candidates", "prediction_window")
+        if self.augment_preferences < 0:
+            raise ValueError(
+                f"augment_preferences: expected 0 or more, got {self.augment_preferences}"
+            )
+        if not 0.0 <= self.eta <= 1.0:
+            raise ValueError(f"eta: expected a value in [0, 1] (the paper's range), got {self.eta}")
+        if self.augment_estimate not in ("surrogate", "evaluate"):
+            raise ValueError(
+                "augment_estimate: expected 'surrogate' or 'evaluate', "
+                f"got {self.augment_estimate!r}"
+            )
+
+
+# --- turning text (CLI options, TOML values) into typed config fields -------------------------
+
+
+def _field_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def parse_field_text(cls: type, name: str, text: str) -> Any:
+    """Parse the command-line text of field ``name`` of ``cls`` into its declared type.
+
+    Integers accept scientific notation (``5e6``) as long as the value is whole; tuples are
+    comma-separated; ``none`` clears an optional field.
+    """
+    kind = _field_types(cls)[name]
+    option = "--" + name.replace("_", "-")
+    args = typing.get_args(kind)
+    if type(None) in args:
+        if text.strip().lower() in ("none", ""):
+            return None
+        kind = next(a for a in args if a is not type(None))
+    try:
+        return _parse_as(kind, text)
+    except ValueError as exc:
+        raise ValueError(f"{option}: {exc}") from None
+
+
+def _parse_as(kind: Any, text: str) -> Any:
+    origin = typing.get_origin(kind)
+    if origin is tuple:
+        (item, _ellipsis) = typing.get_args(kind)
+        parts = [p for p in text.replace(" ", "").split(",") if p]
+        return tuple(_parse_as(item, p) for p in parts)
+    if kind is bool:
+        lowered = text.strip().lower()
+        if lowered in ("1", "true", "yes", "on"):
+            return True
+        if lowered in ("0", "false", "no", "off"):
+            return False
+        raise ValueError(f"expected true or false, got {text!r}")
+    if kind is int:
+        return _whole_number(text)
+    if kind is float:
+        try:
+            return float(text)
+        except ValueError:
+            raise ValueError(f"expected a number, got {text!r}") from None
+    return str(text)
+
+
+def _whole_number(value: Any) -> int:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"expected a whole number, got {value!r}") from None
+    if not number.is_integer():
+        raise ValueError(f"expected a whole number, got {value!r}")
+    return int(number)
+
+
+def coerce_field_value(cls: type, name: str, value: Any) -> Any:
+    """Check and convert a TOML/JSON value for field ``name`` of ``cls``."""
+    if isinstance(value, str):
+        return parse_field_text(cls, name, value)
+    kind = _field_types(cls)[name]
+    args = typing.get_args(kind)
+    if value is None:
+        if type(None) in args:
+            return None
+        raise ValueError(f"{name}: expected a value, got nothing")
+    if type(None) in args:
+        kind = next(a for a in args if a is not type(None))
+    if typing.get_origin(kind) is tuple:
+        if not isinstance(value, list | tuple):
+            raise ValueError(f"{name}: expected a list, got {value!r}")
+        return tuple(coerce_field_value_item(typing.get_args(kind)[0], name, v) for v in value)
+    return coerce_field_value_item(kind, name, value)
+
+
+def coerce_field_value_item(kind: Any, name: str, value: Any) -> Any:
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{name}: expected true or false, got {value!r}")
+        return value
+    if kind is int:
+        if isinstance(value, bool):
+            raise ValueError(f"{name}: expected a whole number, got {value!r}")
+        try:
+            return _whole_number(value)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{name}: expected a number, got {value!r}")
+        return float(value)
+    if not isinstance(value, str):
+        raise ValueError(f"{name}: expected text, got {value!r}")
+    return value
+
+
+def config_from_mapping(cls: type[T], values: Mapping[str, Any], *, where: str) -> T:
+    """Build ``cls`` from a mapping (a TOML table, a saved config), rejecting unknown keys."""
+    known = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in values.items():
+        name = key.replace("-", "_")
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ValueError(f"{where}: unknown setting {key!r}{hint}")
+        kwargs[name] = coerce_field_value(cls, name, value)
+    return cls(**kwargs)
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a config dataclass (tuples become lists)."""
+    return {
+        f.name: list(v) if isinstance(v := getattr(config, f.name), tuple) else v
+        for f in dataclasses.fields(config)
+    }
+
+
+@dataclass(frozen=True)
+class RAConfig:
+    """Radial Algorithm: n fixed, evenly spread preferences, one PPO policy each."""
+
+    num_tasks: int = field(default=6, metadata=_doc("n: fixed preferences, one policy each"))
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "num_tasks")
+
+
+@dataclass(frozen=True)
+class MOEADConfig:
+    """MOEA/D over PPO policies: a sub-problem per evenly spread weight, sharing with neighbours."""
+
+    num_tasks: int = field(default=6, metadata=_doc("n: sub-problems (weights), one policy each"))
+    neighbourhood: int = field(
+        default=3, metadata=_doc("T: nearest weights (including its own) a sub-problem looks at")
+    )
+    share_interval: int = field(
+        default=5, metadata=_doc("iterations between two rounds of solution sharing")
+    )
+    scalarisation: str = field(
+        default="weighted-sum",
+        metadata=_doc("sub-problem objective: 'weighted-sum' or 'tchebycheff'"),
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "num_tasks", "neighbourhood", "share_interval")
+        if self.neighbourhood > self.num_tasks:
+            raise ValueError(
+                f"neighbourhood: expected at most num_tasks={self.num_tasks}, "
+                f"got {self.neighbourhood}"
+            )
+        if self.scalarisation not in ("weighted-sum", "tchebycheff"):
+            raise ValueError(
+                "scalarisation: expected 'weighted-sum' or 'tchebycheff', "
+                f"got {self.scalarisation!r}"
+            )
+
+
+@dataclass(frozen=True)
+class MetaMORLConfig:
+    """Meta-MORL (Chen et al., 2019; Algorithm 1): random tasks, then fine-tuning."""
+
+    num_tasks: int = field(default=6, metadata=_doc("n: random preferences per meta iteration"))
+    adaptation_updates: int = field(
+        default=1, metadata=_doc("PPO updates on D from θ per task (Algorithm 1 line 6)")
+    )
+    meta_updates: int = field(
+        default=1, metadata=_doc("first-order PPO updates of θ on the adapted data (line 8)")
+    )
+    finetune_fraction: float = field(
+        default=0.2, metadata=_doc("share of the step budget spent in the fine-tuning phase")
+    )
+    finetune_tasks: int = field(
+        default=6, metadata=_doc("evenly spread preferences fine-tuned from the meta-policy")
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "num_tasks", "adaptation_updates", "meta_updates", "finetune_tasks")
+        if not 0.0 <= self.finetune_fraction < 1.0:
+            raise ValueError(
+                f"finetune_fraction: expected a value in [0, 1), got {self.finetune_fraction}"
+            )

@@ -1,0 +1,277 @@
+"""Cost of the multi-objective PPO core: one full update and one rollout forward, for K policies.
+
+Prints milliseconds per full PPO update (2048 samples per policy, 10 epochs, 32 minibatches of
+64, PGMORL's setup, with mo-HalfCheetah's sizes: obs 17, act 6, 2 objectives) for K policies:
+
+- ``stacked``: :func:`pgmm.ppo.ppo_update` on a :class:`pgmm.nets.StackedPolicy` (one batched
+  forward/backward per minibatch for all K, the backward written out in numpy);
+- ``bmm+autograd``: the same stack and loss (:func:`pgmm.ppo.ppo_loss`) through ``torch.baddbmm``
+  and autograd;
+- ``vmap``: the same maths with ``torch.func.vmap`` over ``functional_call`` of one policy;
+- ``loop``: K separate ``nn.Sequential`` actor-critics with their own Adam, one after another
+  (the usual way, as in morl-baselines' PGMORL).
+
+Then milliseconds per rollout forward (sample actions, log-probs and values) for K·E
+observations, stacked vs. a loop of K ``nn.Sequential`` models, and the collector's per-step
+overhead on the pure-numpy toy env. Times are the best of a few repeats (CPU time of this
+process, torch with one thread), since the machine is shared.
+
+    python benchmarks/ppo_update.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torch.func import functional_call, vmap
+
+from pgmm.config import PPOConfig
+from pgmm.nets import StackedPolicy
+from pgmm.ppo import PPOBatch, clip_grad_norm_per_policy_, make_optimizer, ppo_loss, ppo_update
+from pgmm.rollout import RolloutCollector
+
+OBS, ACT, M, S = 17, 6, 2, 2048
+CONFIG = PPOConfig()
+
+
+def best_of(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.process_time()
+        fn()
+        times.append(time.process_time() - start)
+    return min(times)
+
+
+def random_batch(k: int, generator: torch.Generator) -> PPOBatch:
+    return PPOBatch(
+        obs=torch.randn(k, S, OBS, dtype=torch.float64, generator=generator),
+        actions=torch.randn(k, S, ACT, generator=generator),
+        log_prob=torch.randn(k, S, generator=generator) - 8.0,
+        advantages=torch.randn(k, S, generator=generator),
+        returns=torch.randn(k, S, M, generator=generator),
+    )
+
+
+# ------------------------------------------------------------------ the naive reference
+class SeparatePolicy(nn.Module):
+    def __init__(self) -> None:
+        super().__init__()
+        h = CONFIG.hidden_sizes
+        self.actor = nn.Sequential(
+            nn.Linear(OBS, h[0]), nn.Tanh(), nn.Linear(h[0], h[1]), nn.Tanh(), nn.Linear(h[1], ACT)
+        )
+        self.critic = nn.Sequential(
+            nn.Linear(OBS, h[0]), nn.Tanh(), nn.Linear(h[0], h[1]), nn.Tanh(), nn.Linear(h[1], M)
+        )
+        self.log_std = nn.Parameter(torch.zeros(ACT))
+
+    def forward(self, x, actions):
+        mean = self.actor(x)
+        z = (actions - mean) * torch.exp(-self.log_std)
+        log_prob = (
+            -0.5 * z.square().sum(-1) - self.log_std.sum() - ACT * 0.5 * math.log(2 * math.pi)
+        )
+        return log_prob, self.critic(x)
+
+
+def separate_loss(log_prob, old_log_prob, adv, values, returns):
+    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    ratio = (log_prob - old_log_prob).exp()
+    clipped = ratio.clamp(1 - CONFIG.clip_coef, 1 + CONFIG.clip_coef)
+    pg = torch.maximum(-adv * ratio, -adv * clipped).mean()
+    return pg + CONFIG.value_coef * 0.5 * (values - returns).square().mean()
+
+
+def loop_update(models, optimizers, batch: PPOBatch) -> None:
+    size = S // CONFIG.num_minibatches
+    x_all = batch.obs.float()  # normalisation is not what differs between the variants
+    for k, (model, optimizer) in enumerate(zip(models, optimizers, strict=True)):
+        for _ in range(CONFIG.update_epochs):
+            order = torch.randperm(S)
+            for start in range(0, S, size):
+                idx = order[start : start + size]
+                log_prob, values = model(x_all[k, idx], batch.actions[k, idx])
+                loss = separate_loss(
+                    log_prob,
+                    batch.log_prob[k, idx],
+                    batch.advantages[k, idx],
+                    values,
+                    batch.returns[k, idx],
+                )
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(model.parameters(), CONFIG.max_grad_norm)
+                optimizer.step()
+
+
+# ------------------------------------------------------- the stack through autograd
+def autograd_update(policy: StackedPolicy, optimizer, batch: PPOBatch) -> None:
+    """The stacked update with torch.baddbmm forward and autograd backward (ppo_loss)."""
+    k, size = batch.num_policies, S // CONFIG.num_minibatches
+    x_all = policy.normalize_observations(batch.obs)
+    rows = torch.arange(k)[:, None]
+    data = (x_all, batch.actions, batch.log_prob, batch.advantages, batch.returns)
+    for _ in range(CONFIG.update_epochs):
+        order = torch.rand(k, S).argsort(dim=1)
+        epoch = [d[rows, order] for d in data]
+        for start in range(0, S, size):
+            mb = [d[:, start : start + size] for d in epoch]
+            loss = ppo_loss(policy, *mb, config=CONFIG)
+            grads = policy.assign_gradients(torch.autograd.grad(loss.sum(), policy.parameter_list))
+            clip_grad_norm_per_policy_(grads, CONFIG.max_grad_norm)
+            optimizer.step()
+
+
+# ------------------------------------------------------------------ the vmap variant
+def vmap_update(template, params, optimizer, batch: PPOBatch) -> None:
+    k = batch.num_policies
+    size = S // CONFIG.num_minibatches
+    x_all = batch.obs.float()
+    rows = torch.arange(k)[:, None]
+    names = list(params)
+
+    def one_policy(p, x, a, old, adv, ret):
+        log_prob, values = functional_call(template, p, (x, a), strict=True)
+        return separate_loss(log_prob, old, adv, values, ret)
+
+    batched = vmap(one_policy)
+    for _ in range(CONFIG.update_epochs):
+        order = torch.rand(k, S).argsort(dim=1)
+        data = [
+            d[rows, order]
+            for d in (x_all, batch.actions, batch.log_prob, batch.advantages, batch.returns)
+        ]
+        for start in range(0, S, size):
+            mb = [d[:, start : start + size] for d in data]
+            loss = batched(params, *mb).sum()
+            grads = torch.autograd.grad(loss, [params[n] for n in names])
+            norms = torch.sqrt(sum(g.reshape(k, -1).square().sum(1) for g in grads))
+            scale = (CONFIG.max_grad_norm / (norms + 1e-6)).clamp(max=1.0)
+            for name, g in zip(names, grads, strict=True):
+                params[name].grad = g * scale.view(k, *([1] * (g.ndim - 1)))
+            optimizer.step()
+
+
+def forward_loop(models, obs_k):
+    with torch.inference_mode():
+        for model, obs in zip(models, obs_k, strict=True):
+            mean = model.actor(obs)
+            actions = mean + torch.randn_like(mean) * model.log_std.exp()
+            model.critic(obs)
+    return actions
+
+
+def bench_update(k: int, repeats: int, generator: torch.Generator) -> tuple[float, ...]:
+    batch = random_batch(k, generator)
+    policy = StackedPolicy(k, OBS, ACT, M, generator=generator)
+    optimizer = make_optimizer(policy, CONFIG)
+    stacked = best_of(
+        partial(ppo_update, policy, optimizer, batch, config=CONFIG, learning_rate=3e-4),
+        repeats,
+    )
+    autograd = best_of(partial(autograd_update, policy, optimizer, batch), repeats)
+
+    template = SeparatePolicy().to("meta")
+    replicas = [dict(SeparatePolicy().named_parameters()) for _ in range(k)]
+    params = {
+        name: torch.stack([r[name].detach() for r in replicas]).requires_grad_()
+        for name in replicas[0]
+    }
+    vmap_opt = torch.optim.Adam(params.values(), lr=3e-4, eps=CONFIG.adam_eps)
+    vmapped = best_of(partial(vmap_update, template, params, vmap_opt, batch), repeats)
+
+    models = [SeparatePolicy() for _ in range(k)]
+    optimizers = [torch.optim.Adam(m.parameters(), lr=3e-4, eps=CONFIG.adam_eps) for m in models]
+    looped = best_of(partial(loop_update, models, optimizers, batch), repeats)
+    return stacked, autograd, vmapped, looped
+
+
+def bench_forward(k: int, e: int, repeats: int, n: int = 2000) -> tuple[float, float]:
+    policy = StackedPolicy(k, OBS, ACT, M)
+    models = [SeparatePolicy() for _ in range(k)]
+    obs = np.random.default_rng(0).standard_normal((k, e, OBS))
+    rng = np.random.default_rng(0)
+
+    def stacked() -> None:
+        for _ in range(n):
+            policy.act(obs, rng=rng)
+
+    def looped() -> None:
+        obs_t = torch.from_numpy(obs).float()
+        for _ in range(n):
+            forward_loop(models, obs_t)
+
+    return best_of(stacked, repeats) / n, best_of(looped, repeats) / n
+
+
+def bench_collect(k: int, e: int, repeats: int, steps: int = 256) -> tuple[float, float]:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.algo.toy_env import make_toy_vector_env
+
+    env = make_toy_vector_env(k * e, seed=0)
+    collector = RolloutCollector(env, k, config=CONFIG, seed=0)
+    policy = StackedPolicy(k, 3, 2, 2)
+    actions = np.zeros((k * e, 2), dtype=np.float32)
+
+    def env_only() -> None:
+        for _ in range(steps):
+            env.step(actions)
+
+    collect = best_of(partial(collector.collect, policy, steps), repeats)
+    return collect / steps, best_of(env_only, repeats) / steps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="K = 1 and 6 only, one repeat")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    repeats = 1 if args.quick else 3
+    ks = (1, 6) if args.quick else (1, 6, 20)
+    generator = torch.Generator().manual_seed(0)
+    e = CONFIG.num_envs
+
+    print(
+        f"PPO update: {S} samples/policy x {CONFIG.update_epochs} epochs x "
+        f"{CONFIG.num_minibatches} minibatches, obs {OBS}, act {ACT}, m {M}; "
+        f"torch {torch.__version__}, 1 thread; CPU ms of this process, best of {repeats}"
+    )
+    print(
+        f"{'K':>3} {'stacked ms':>11} {'bmm+autograd ms':>16} {'vmap ms':>9} {'loop ms':>9} "
+        f"{'loop/stacked':>13}"
+    )
+    for k in ks:
+        stacked, autograd, vmapped, looped = bench_update(k, repeats, generator)
+        print(
+            f"{k:>3} {stacked * 1e3:>11.0f} {autograd * 1e3:>16.0f} {vmapped * 1e3:>9.0f} "
+            f"{looped * 1e3:>9.0f} {looped / stacked:>13.1f}"
+        )
+
+    print(f"\nRollout forward (act: sample + log-prob + values) for K x E={e} observations")
+    print(f"{'K':>3} {'stacked us':>11} {'loop us':>9}")
+    for k in ks:
+        stacked, looped = bench_forward(k, e, repeats)
+        print(f"{k:>3} {stacked * 1e6:>11.0f} {looped * 1e6:>9.0f}")
+
+    print(f"\nRolloutCollector on the toy env (E={e}), µs per vector step of K x E envs")
+    print(f"{'K':>3} {'collect':>9} {'env only':>9} {'overhead':>9}")
+    for k in ks:
+        collect, env_time = bench_collect(k, e, repeats)
+        print(
+            f"{k:>3} {collect * 1e6:>9.0f} {env_time * 1e6:>9.0f} "
+            f"{(collect - env_time) * 1e6:>9.0f}"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,175 @@
+"""Few-shot adaptation to new preferences (Section V.B.2, Fig. 5) and re-evaluation of a run.
+
+:func:`adapt` trains K copies of a starting policy, one per given preference, with plain
+multi-objective PPO for a number of iterations, all K in one stacked network, and measures each
+copy's objective vector after every iteration. Starting from the meta-policy versus a randomly
+initialised policy (``initial_state=None``) is the paper's Fig. 5 comparison.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from pgmm.algorithms.common import restore_archive
+from pgmm.archive import ArchiveEntry, ParetoArchive
+from pgmm.config import PPOConfig, RunConfig
+from pgmm.nets import StackedPolicy
+from pgmm.runs import RunFolder, RunFolderError
+from pgmm.workbench import Workbench
+
+
+@dataclass
+class AdaptationResult:
+    """Outcome of :func:`adapt` for K preferences."""
+
+    preferences: np.ndarray
+    """[K, m] the preferences adapted to."""
+    objectives: np.ndarray
+    """[K, m] objective vectors after the last iteration."""
+    history: np.ndarray
+    """[iterations + 1, K, m] objective vectors before training and after each iteration."""
+    policy_states: list[dict[str, Any]]
+    learning_steps: int
+    eval_steps: int
+
+
+def _check_preferences(preferences: Any, reward_dim: int) -> np.ndarray:
+    prefs = np.asarray(preferences, dtype=np.float64)
+    if prefs.ndim != 2 or prefs.shape[1] != reward_dim:
+        raise ValueError(f"preferences: expected shape (K, {reward_dim}), got {prefs.shape}")
+    if not np.all(np.isfinite(prefs)) or np.any(prefs < 0):
+        raise ValueError("preferences: expected non-negative finite weights")
+    sums = prefs.sum(axis=1)
+    if np.any(np.abs(sums - 1.0) > 1e-6):
+        raise ValueError(f"preferences: expected each row to sum to 1, got sums {sums.tolist()}")
+    return prefs
+
+
+def adapt(
+    env_id: str,
+    initial_state: dict[str, Any] | None,
+    preferences: Any,
+    *,
+    iterations: int = 15,
+    ppo: PPOConfig | None = None,
+    seed: int = 0,
+    eval_episodes: int = 1,
+) -> AdaptationResult:
+    """Adapt a policy (or, with ``initial_state=None``, a random one) to each preference.
+
+    Parameters
+    ----------
+    env_id
+        Environment id, e.g. ``"mo-HalfCheetah-v2"``.
+    initial_state
+        A policy state (e.g. a run's meta-policy from ``policies.pt``), or ``None`` for random
+        initialisation.
+    preferences
+        [K, m] preferences, non-negative, rows summing to 1.
+    iterations
+        PPO iterations per preference (the paper uses 15).
+    """
+    if iterations <= 0:
+        raise ValueError(f"iterations: expected a positive number, got {iterations}")
+    ppo = PPOConfig() if ppo is None else ppo
+    probe = Workbench(RunConfig(env_id=env_id, total_steps=1, seed=seed), ppo)
+    prefs = _check_preferences(preferences, probe.reward_dim)
+    probe.close()
+    k = prefs.shape[0]
+    run = RunConfig(
+        env_id=env_id,
+        total_steps=iterations * k * ppo.steps_per_task,
+        seed=seed,
+        eval_episodes=eval_episodes,
+    )
+    bench = Workbench(run, ppo)
+    try:
+        if initial_state is None:
+            policy = bench.new_policy(k)
+        else:
+            policy = StackedPolicy.from_states([initial_state] * k)
+        optimizer = bench.new_optimizer(policy)
+        weights = torch.as_tensor(prefs, dtype=torch.float32)
+        history = [bench.evaluate(policy)]
+        for i in range(iterations):
+            bench.ppo_iteration(policy, optimizer, weights, where=f"adaptation iteration {i + 1}")
+            history.append(bench.evaluate(policy))
+        return AdaptationResult(
+            preferences=prefs,
+            objectives=history[-1],
+            history=np.stack(history),
+            policy_states=[policy.policy_state(j) for j in range(k)],
+            learning_steps=bench.counters.learning_steps,
+            eval_steps=bench.counters.eval_steps,
+        )
+    finally:
+        bench.close()
+
+
+def _run_settings(run: RunFolder) -> Any:
+    from pgmm.trainer import Settings
+
+    return Settings.from_dict(run.config())
+
+
+def adapt_run(
+    run: RunFolder, preferences: Any, *, iterations: int = 15, init: str = "meta", seed: int = 0
+) -> AdaptationResult:
+    """:func:`adapt` from a run folder's meta-policy (``init='meta'``) or from scratch."""
+    settings = _run_settings(run)
+    if init not in ("meta", "random"):
+        raise ValueError(f"init: expected 'meta' or 'random', got {init!r}")
+    state = None
+    if init == "meta":
+        state = run.load_policies().get("meta")
+        if state is None:
+            raise RunFolderError(
+                f"run: {run.path} was trained with {settings.algo!r}, which has no meta-policy; "
+                "use init='random'"
+            )
+    return adapt(
+        settings.run.env_id,
+        state,
+        preferences,
+        iterations=iterations,
+        ppo=settings.ppo,
+        seed=seed,
+        eval_episodes=settings.run.eval_episodes,
+    )
+
+
+def evaluate_run(run: RunFolder, *, episodes: int = 1, seed: int = 0) -> ParetoArchive:
+    """Re-measure every archived policy of a run; returns the archive of the new measurements."""
+    settings = _run_settings(run)
+    record = run.load_archive()
+    states = run.load_policies().get("archive", [])
+    archive = restore_archive(record, states)
+    fresh = ParetoArchive(archive.reward_dim, ref_point=archive.ref_point)
+    if len(archive) == 0:
+        return fresh
+    config = dataclasses.replace(settings.run, eval_episodes=episodes, seed=seed)
+    bench = Workbench(config, settings.ppo)
+    try:
+        policy = StackedPolicy.from_states([e.policy_state for e in archive.entries])
+        objectives = bench.evaluate(policy)
+    finally:
+        bench.close()
+    fresh.add(
+        [
+            ArchiveEntry(
+                objectives=objectives[i],
+                preference=e.preference,
+                step=e.step,
+                iteration=e.iteration,
+                policy_state=e.policy_state,
+                origin=e.origin,
+            )
+            for i, e in enumerate(archive.entries)
+        ]
+    )
+    return fresh

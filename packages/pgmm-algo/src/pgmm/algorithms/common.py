@@ -1,0 +1,50 @@
+"""Small pieces several algorithm modules share."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from pgmm.archive import ArchiveEntry, ParetoArchive
+from pgmm.nets import StackedPolicy
+from pgmm.workbench import Workbench
+
+
+def archive_entries(
+    bench: Workbench,
+    policy: StackedPolicy,
+    preferences: np.ndarray,
+    objectives: np.ndarray,
+    *,
+    iteration: int,
+    origin: str,
+    indices: Sequence[int] | None = None,
+) -> list[ArchiveEntry]:
+    """Archive candidates for policies of a stack, stamped with the learning steps used so far."""
+    chosen = range(policy.num_policies) if indices is None else indices
+    return [
+        ArchiveEntry(
+            objectives=np.asarray(objectives[k], dtype=np.float64),
+            preference=np.asarray(preferences[k], dtype=np.float64),
+            step=bench.counters.learning_steps,
+            iteration=iteration,
+            policy_state=policy.policy_state(int(k)),
+            origin=origin,
+        )
+        for k in chosen
+    ]
+
+
+def archive_state(archive: ParetoArchive) -> dict[str, Any]:
+    """The archive as checkpoint data: its JSON record plus the policy states, in entry order."""
+    return {
+        "record": archive.to_json_dict(),
+        "policies": [entry.policy_state for entry in archive.entries],
+    }
+
+
+def restore_archive(record: dict[str, Any], policies: Sequence[Any] | None = None) -> ParetoArchive:
+    """Rebuild an archive from its JSON record, re-attaching policy states if given."""
+    return ParetoArchive.from_json_dict(record, policy_states=policies)

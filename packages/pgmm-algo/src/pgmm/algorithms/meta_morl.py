@@ -1,0 +1,139 @@
+"""Meta-MORL (Chen et al., 2019), Algorithm 1 of the paper.
+
+Meta RL phase: every iteration samples n preferences uniformly at random on the simplex, adapts
+n copies of the meta-policy to them on the meta-policy's data D (line 6), samples D_i with each
+copy (line 7) and updates the meta-policy from all D_i (line 8) — the same first-order pieces as
+PG-Meta-MORL (:mod:`pgmm.algorithms.meta_rl`), without data augmentation or task selection.
+
+Fine-tuning phase (line 11): the last ``finetune_fraction`` of the step budget trains
+``finetune_tasks`` copies of the meta-policy, one per evenly spread preference, with plain PPO.
+As the paper does for its comparison, the Pareto archive is maintained during the whole run: the
+adapted policies of the meta phase and the fine-tuned ones are all offered to it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+import mo_metrics
+from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.algorithms.meta_rl import adapt_to_tasks, meta_update
+from pgmm.archive import ParetoArchive
+from pgmm.config import MetaMORLConfig
+from pgmm.nets import StackedPolicy
+from pgmm.workbench import Workbench
+
+
+class MetaMORL:
+    name = "meta-morl"
+
+    def __init__(self, bench: Workbench, config: MetaMORLConfig) -> None:
+        self.bench = bench
+        self.config = config
+        self.meta = bench.new_policy(1)
+        self.meta_optimizer = bench.new_optimizer(self.meta)
+        self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
+        self.iteration = 0
+        self.finetune_preferences = mo_metrics.uniform_weights(
+            bench.reward_dim, config.finetune_tasks
+        )
+        self.finetune: StackedPolicy | None = None
+        self.finetune_optimizer: torch.optim.Optimizer | None = None
+
+    def _meta_cost(self) -> int:
+        return (1 + self.config.num_tasks) * self.bench.ppo.steps_per_task
+
+    def _in_meta_phase(self) -> bool:
+        if self.finetune is not None:
+            return False
+        meta_budget = (1.0 - self.config.finetune_fraction) * self.bench.run.total_steps
+        return self.bench.counters.learning_steps + self._meta_cost() <= meta_budget
+
+    def iteration_cost(self) -> int:
+        if self._in_meta_phase():
+            return self._meta_cost()
+        return self.config.finetune_tasks * self.bench.ppo.steps_per_task
+
+    def iterate(self) -> None:
+        bench = self.bench
+        if self._in_meta_phase():
+            weights = mo_metrics.random_weights(
+                bench.reward_dim, self.config.num_tasks, rng=bench.rng
+            )
+            tasks = adapt_to_tasks(
+                bench,
+                self.meta,
+                torch.as_tensor(weights, dtype=torch.float32),
+                adaptation_updates=self.config.adaptation_updates,
+            )
+            objectives = bench.evaluate(tasks.policy)
+            self.archive.add(
+                archive_entries(
+                    bench,
+                    tasks.policy,
+                    weights,
+                    objectives,
+                    iteration=self.iteration,
+                    origin="adapted",
+                )
+            )
+            meta_update(
+                bench, self.meta, self.meta_optimizer, tasks, updates=self.config.meta_updates
+            )
+        else:
+            if self.finetune is None:
+                self.finetune = self.meta.replicate(self.config.finetune_tasks)
+                self.finetune_optimizer = bench.new_optimizer(self.finetune)
+            assert self.finetune_optimizer is not None
+            weights = self.finetune_preferences
+            bench.ppo_iteration(
+                self.finetune,
+                self.finetune_optimizer,
+                torch.as_tensor(weights, dtype=torch.float32),
+                where="Meta-MORL fine-tuning",
+            )
+            objectives = bench.evaluate(self.finetune)
+            self.archive.add(
+                archive_entries(
+                    bench,
+                    self.finetune,
+                    weights,
+                    objectives,
+                    iteration=self.iteration,
+                    origin="fine-tuned",
+                )
+            )
+        self.iteration += 1
+
+    def meta_policy_state(self) -> dict[str, torch.Tensor]:
+        return self.meta.policy_state(0)
+
+    def state_dict(self) -> dict[str, Any]:
+        state: dict[str, Any] = {
+            "iteration": self.iteration,
+            "meta": self.meta.state_dict(),
+            "meta_optimizer": self.meta_optimizer.state_dict(),
+            "archive": archive_state(self.archive),
+            "finetune": None,
+        }
+        if self.finetune is not None and self.finetune_optimizer is not None:
+            state["finetune"] = {
+                "policy": self.finetune.state_dict(),
+                "optimizer": self.finetune_optimizer.state_dict(),
+            }
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.iteration = int(state["iteration"])
+        self.meta.load_state_dict(state["meta"])
+        self.meta_optimizer.load_state_dict(state["meta_optimizer"])
+        self.archive = restore_archive(**state["archive"])
+        if state["finetune"] is not None:
+            self.finetune = self.meta.replicate(self.config.finetune_tasks)
+            self.finetune.load_state_dict(state["finetune"]["policy"])
+            self.finetune_optimizer = self.bench.new_optimizer(self.finetune)
+            self.finetune_optimizer.load_state_dict(state["finetune"]["optimizer"])
+        self.finetune_preferences = np.asarray(self.finetune_preferences)

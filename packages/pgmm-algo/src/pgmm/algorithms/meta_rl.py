@@ -1,0 +1,67 @@
+"""The meta RL phase shared by PG-Meta-MORL (Algorithm 2) and Meta-MORL (Algorithm 1).
+
+:func:`adapt_to_tasks` is lines 5-9 of Algorithm 2 (lines 3-7 of Algorithm 1): sample D with the
+meta-policy, adapt n copies of θ on D, one preference each (Eq. 1), and sample D_i with each
+adapted copy. :func:`meta_update` is line 13 (Eq. 2), first-order: the clipped PPO surrogate of θ
+on all D_i at once, with importance ratio π_θ/π_θi and each sample's advantage scalarised by its
+own task's ω_i (the adapted critics' per-objective GAE). The n copies live in one stacked network,
+so each step is one batched rollout or one batched update.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from pgmm.nets import StackedPolicy
+from pgmm.ppo import PPOBatch
+from pgmm.rollout import Rollout
+from pgmm.workbench import Workbench
+
+
+@dataclass
+class AdaptedTasks:
+    """The n adapted policies of one iteration and the data they sampled."""
+
+    policy: StackedPolicy
+    """K = n adapted copies of θ, copy i adapted to ``preferences[i]``."""
+    preferences: np.ndarray
+    """[n, m] the tasks' preferences."""
+    rollout: Rollout
+    """D_i, sampled by the adapted copies."""
+    batch: PPOBatch
+    """D_i as PPO samples of the adapted copies (advantages scalarised by each ω_i)."""
+
+
+def adapt_to_tasks(
+    bench: Workbench, meta: StackedPolicy, preferences: np.ndarray, *, adaptation_updates: int
+) -> AdaptedTasks:
+    """Sample D with θ, adapt n copies of θ on D (Eq. 1), then sample D_i with each copy."""
+    n = len(preferences)
+    rollout_d = bench.collect(meta, where="meta-policy rollout D")
+    adapted = meta.replicate(n)
+    optimizer = bench.new_optimizer(adapted)
+    batch_d = bench.batch(rollout_d.replicate(n), adapted, preferences)
+    for _ in range(adaptation_updates):
+        bench.update(adapted, optimizer, batch_d, where="adaptation (Eq. 1)")
+    rollout_i = bench.collect(adapted, where="adapted-policy rollouts D_i")
+    batch_i = bench.batch(rollout_i, adapted, preferences)
+    return AdaptedTasks(adapted, np.asarray(preferences, dtype=np.float64), rollout_i, batch_i)
+
+
+def meta_update(
+    bench: Workbench,
+    meta: StackedPolicy,
+    optimizer: torch.optim.Optimizer,
+    tasks: AdaptedTasks,
+    *,
+    updates: int,
+) -> None:
+    """First-order meta-update of θ on the adapted policies' data (Eq. 2)."""
+    batch = tasks.batch.merge_policies()
+    # θ learns from the states its adapted copies visited: let its normaliser see them too.
+    meta.update_obs_normalizer(batch.obs)
+    for _ in range(updates):
+        bench.update(meta, optimizer, batch, where="meta-update (Eq. 2)")

@@ -1,0 +1,268 @@
+"""PG-Meta-MORL: prediction-guided meta-learning for multi-objective RL (Algorithms 2-4).
+
+One call of :meth:`PGMetaMORL.iterate` is one pass of Algorithm 2's while loop::
+
+    5:  D    <- rollout of the meta-policy π_θ
+    6-8:     θ_i <- PPO adaptation of θ on D for preference ω_i, i = 1..n      (Eq. 1)
+    9:  D_i  <- rollouts of the adapted policies π_θi
+    10:      R <- R ∪ {(ω_i, F(π_θ), F(π_θi))}
+    11:      Data Augment (Algorithm 3) on each (D_i, π_θi)
+    13:      θ <- PPO update of θ on ∪ D_i, each sample scalarised by its own ω_i  (Eq. 2)
+    14:      P <- P ∪ {(π_θi, F(π_θi))}
+    15:      fit the hyperbolic improvement model Δ on R
+    16:      {ω_i} <- Task Selection (Algorithm 4)
+
+All n adapted policies (and all n·M augmented ones) live in one stacked network, so each of
+these lines is one batched rollout or one batched update.
+
+Choices where the paper leaves room (each is a config field of
+:class:`~pgmm.config.PGMetaMORLConfig` or :class:`~pgmm.config.RunConfig`):
+
+* **F(·)** is measured by deterministic evaluation episodes, raw undiscounted returns, as PGMORL
+  does (``objective_estimate='evaluate'``; the steps are counted as evaluation steps, never as
+  learning steps), or from the episodes completed while sampling (``'rollout'``, no extra steps).
+* **Adaptation (Eq. 1)** "θ_i = argmax L_ω(θ') from θ" is ``adaptation_updates`` full PPO updates
+  (epochs × minibatches) on D, from θ, with a fresh Adam per iteration.
+* **Meta-update (Eq. 2)** is first-order: PPO's clipped surrogate for θ evaluated on the adapted
+  policies' data D_i, with importance ratio π_θ/π_θi and the adapted critics' advantages
+  scalarised by each sample's own ω_i. Second-order MAML terms would need the Hessian of n PPO
+  updates through minibatch Adam steps; first-order is what Meta-MORL (Chen et al., 2019) uses
+  and what keeps an iteration one batched update.
+* **Algorithm 3** takes M random preferences per adapted policy and one pass
+  (``augment_epochs``) over D_i for each. "Without additional interactions", their F is the
+  first-order (TRPO/PPO surrogate) estimate F(π_θi) + T·mean[(ρ − 1)·A] on D_i, where ρ is the
+  new/old likelihood ratio, A the per-objective advantage in reward units and T the episode
+  length; these estimates feed the buffer R. So that the archive only ever holds measured
+  objective vectors, the augmented policies whose estimate would enter the front are then
+  evaluated (counted as evaluation steps) and enter P with their measured F. With
+  ``augment_estimate='evaluate'`` every augmented policy is evaluated and R gets measured values.
+* **Improvement model**: fitted on the tuples of the last ``prediction_window`` iterations,
+  because the meta-policy, and with it the improvement it can make, changes every iteration.
+* **Task selection** predicts F(π_θ) + Δ(ω) from the updated meta-policy's measured F, over 2M
+  candidates; H and S are computed on objectives normalised as :mod:`pgmm.selection` documents.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+import mo_metrics
+from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.algorithms.meta_rl import AdaptedTasks, adapt_to_tasks, meta_update
+from pgmm.archive import ArchiveEntry, ParetoArchive
+from pgmm.config import PGMetaMORLConfig
+from pgmm.nets import StackedPolicy
+from pgmm.ppo import PPOBatch
+from pgmm.prediction import ImprovementModel, TaskBuffer
+from pgmm.rollout import Rollout
+from pgmm.selection import candidate_preferences, select_tasks
+from pgmm.workbench import Workbench, check_finite
+
+
+class PGMetaMORL:
+    """The PG-Meta-MORL learner; drive it with :func:`pgmm.trainer.train`."""
+
+    name = "pg-meta-morl"
+
+    def __init__(self, bench: Workbench, config: PGMetaMORLConfig) -> None:
+        self.bench = bench
+        self.config = config
+        m = bench.reward_dim
+        self.meta = bench.new_policy(1)
+        self.meta_optimizer = bench.new_optimizer(self.meta)
+        self.preferences = mo_metrics.uniform_weights(m, config.num_tasks)
+        self.buffer = TaskBuffer(m)
+        self.archive = ParetoArchive(m, ref_point=bench.run.ref_point)
+        self.iteration = 0
+        self.meta_objectives: np.ndarray | None = None
+
+    # --- Algorithm 2 ----------------------------------------------------------------------------
+    def iteration_cost(self) -> int:
+        """Learning steps of one iteration: D plus the n rollouts D_i."""
+        return (1 + self.config.num_tasks) * self.bench.ppo.steps_per_task
+
+    def iterate(self) -> None:
+        bench, cfg = self.bench, self.config
+        if self.meta_objectives is None:
+            self.meta_objectives = self._measure(self.meta, None)[0]
+        base = self.meta_objectives
+
+        # lines 5-9: sample D with θ, adapt n copies on D (Eq. 1), sample D_i with each copy
+        tasks = adapt_to_tasks(
+            bench, self.meta, self.preferences, adaptation_updates=cfg.adaptation_updates
+        )
+        adapted = tasks.policy
+
+        # line 10: store (ω_i, F(π_θ), F(π_θi)) in R
+        adapted_objectives = self._measure(adapted, tasks.rollout)
+        for w, f in zip(self.preferences, adapted_objectives, strict=True):
+            self.buffer.append(w, base, f, self.iteration)
+        new_entries = archive_entries(
+            bench,
+            adapted,
+            self.preferences,
+            adapted_objectives,
+            iteration=self.iteration,
+            origin="adapted",
+        )
+
+        # line 11: Data Augment (Algorithm 3) for every adapted policy at once
+        if cfg.augment_preferences > 0:
+            new_entries += self._data_augment(tasks, adapted_objectives)
+
+        # line 13: first-order meta-update on the adapted policies' data (Eq. 2)
+        meta_update(bench, self.meta, self.meta_optimizer, tasks, updates=cfg.meta_updates)
+
+        # line 14: update the Pareto archive
+        self.archive.add(new_entries)
+
+        # lines 15-16: fit Δ on R and select the next n tasks (Algorithm 4)
+        self.meta_objectives = self._measure(self.meta, None)[0]
+        started = time.perf_counter()
+        self.preferences = self._select_tasks(self.meta_objectives)
+        bench.counters.add_time("selection", started)
+        self.iteration += 1
+
+    # --- pieces ---------------------------------------------------------------------------------
+    def _measure(self, policy: StackedPolicy, rollout: Rollout | None) -> np.ndarray:
+        """F(π) for each policy of a stack, as ``objective_estimate`` says."""
+        # With 'rollout', a policy that finished no episode while sampling is measured instead.
+        if (
+            self.bench.run.objective_estimate == "rollout"
+            and rollout is not None
+            and all(len(returns) for returns in rollout.episode_returns)
+        ):
+            return np.stack([np.mean(r, axis=0) for r in rollout.episode_returns])
+        return self.bench.evaluate(policy)
+
+    def _data_augment(
+        self, tasks: AdaptedTasks, adapted_objectives: np.ndarray
+    ) -> list[ArchiveEntry]:
+        """Algorithm 3 for all n adapted policies at once: n·M one-pass PPO steps on D_i."""
+        bench, cfg = self.bench, self.config
+        adapted, rollout = tasks.policy, tasks.rollout
+        n, m, big_m = adapted.num_policies, bench.reward_dim, cfg.augment_preferences
+        parents = np.repeat(np.arange(n), big_m)
+        weights = mo_metrics.random_weights(m, n * big_m, rng=bench.rng)
+        augmented = adapted.select(parents.tolist())
+        parent_rollout = rollout.select(parents.tolist())
+        batch = bench.batch(parent_rollout, augmented, weights)
+        optimizer = bench.new_optimizer(augmented)
+        bench.update(
+            augmented, optimizer, batch, where="data augment (Alg. 3)", epochs=cfg.augment_epochs
+        )
+
+        estimates = adapted_objectives[parents] + self._surrogate_improvement(
+            augmented,
+            batch,
+            bench.objective_advantages(rollout, adapted)[parents],
+            rollout,
+            parents,
+        )
+        measured: np.ndarray | None = None
+        if cfg.augment_estimate == "evaluate":
+            measured = bench.evaluate(augmented)
+            estimates = measured
+            to_archive = np.arange(n * big_m)
+        else:
+            to_archive = self._worth_measuring(estimates, adapted_objectives)
+        for j in range(n * big_m):
+            self.buffer.append(
+                weights[j], adapted_objectives[parents[j]], estimates[j], self.iteration
+            )
+        if len(to_archive) == 0:
+            return []
+        if measured is None:
+            measured = np.empty_like(estimates)
+            measured[to_archive] = bench.evaluate(augmented.select(to_archive.tolist()))
+        return archive_entries(
+            bench,
+            augmented,
+            weights,
+            measured,
+            iteration=self.iteration,
+            origin="augmented",
+            indices=to_archive.tolist(),
+        )
+
+    def _surrogate_improvement(
+        self,
+        augmented: StackedPolicy,
+        batch: PPOBatch,
+        objective_advantages: torch.Tensor,
+        rollout: Rollout,
+        parents: np.ndarray,
+    ) -> np.ndarray:
+        """ΔF ≈ T·E_π[(ρ − 1)·A]: the first-order policy-improvement estimate, [n·M, m].
+
+        ρ is the likelihood ratio of the augmented policy to its parent on the parent's samples
+        and A the parent's per-objective advantage in raw reward units; T is the mean length of
+        the parent's completed episodes (the rollout length per env if none completed).
+        """
+        with torch.no_grad():
+            log_prob, _, _ = augmented.evaluate_actions(batch.obs, batch.actions)
+        ratio = torch.exp(log_prob - batch.log_prob).to(torch.float64)  # [n·M, S]
+        per_step = ((ratio - 1.0)[:, None, :] * objective_advantages.to(torch.float64)).mean(-1)
+        horizon = np.array(
+            [
+                float(np.mean(lengths)) if len(lengths) else float(rollout.rollout_length)
+                for lengths in rollout.episode_lengths
+            ]
+        )[parents]
+        delta = per_step.numpy() * horizon[:, None]
+        check_finite("data augment (Alg. 3) surrogate estimate", estimate=delta)
+        return delta
+
+    def _worth_measuring(self, estimates: np.ndarray, adapted_objectives: np.ndarray) -> np.ndarray:
+        """Indices of augmented policies whose estimate would be on the front of P ∪ new."""
+        existing = self.archive.objectives
+        pool = np.concatenate([existing, adapted_objectives, estimates])
+        keep = mo_metrics.is_nondominated(pool)
+        return np.flatnonzero(keep[len(existing) + len(adapted_objectives) :])
+
+    def _select_tasks(self, base: np.ndarray) -> np.ndarray:
+        bench, cfg = self.bench, self.config
+        model = ImprovementModel(window=cfg.prediction_window)
+        model.fit(self.buffer)
+        candidates = candidate_preferences(bench.reward_dim, cfg.candidates, rng=bench.rng)
+        result = select_tasks(
+            self.archive.objectives,
+            base,
+            model,
+            cfg.num_tasks,
+            candidates=candidates,
+            ref_point=self.archive.ref_point,
+            eta=cfg.eta,
+        )
+        return np.asarray(result.preferences, dtype=np.float64)
+
+    # --- results and state ----------------------------------------------------------------------
+    def meta_policy_state(self) -> dict[str, torch.Tensor]:
+        return self.meta.policy_state(0)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "iteration": self.iteration,
+            "meta": self.meta.state_dict(),
+            "meta_optimizer": self.meta_optimizer.state_dict(),
+            "preferences": torch.as_tensor(self.preferences),
+            "meta_objectives": None
+            if self.meta_objectives is None
+            else torch.as_tensor(self.meta_objectives),
+            "buffer": self.buffer.to_json_dict(),
+            "archive": archive_state(self.archive),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.iteration = int(state["iteration"])
+        self.meta.load_state_dict(state["meta"])
+        self.meta_optimizer.load_state_dict(state["meta_optimizer"])
+        self.preferences = state["preferences"].numpy().astype(np.float64)
+        mo = state["meta_objectives"]
+        self.meta_objectives = None if mo is None else mo.numpy().astype(np.float64)
+        self.buffer = TaskBuffer.from_json_dict(state["buffer"])
+        self.archive = restore_archive(**state["archive"])

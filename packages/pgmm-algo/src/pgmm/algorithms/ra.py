@@ -1,0 +1,69 @@
+"""RA, the Radial Algorithm (Parisi et al., 2014), as the paper runs it.
+
+n preferences evenly spread on the simplex are fixed at the start; each gets its own PPO policy,
+trained independently for the whole budget (all n in one stacked network). After every iteration
+each policy is evaluated and offered to the Pareto archive, as for every algorithm here.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+import mo_metrics
+from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.archive import ParetoArchive
+from pgmm.config import RAConfig
+from pgmm.workbench import Workbench
+
+
+class RadialAlgorithm:
+    name = "ra"
+
+    def __init__(self, bench: Workbench, config: RAConfig) -> None:
+        self.bench = bench
+        self.config = config
+        self.preferences = mo_metrics.uniform_weights(bench.reward_dim, config.num_tasks)
+        self.policy = bench.new_policy(config.num_tasks)
+        self.optimizer = bench.new_optimizer(self.policy)
+        self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
+        self.iteration = 0
+
+    def iteration_cost(self) -> int:
+        return self.config.num_tasks * self.bench.ppo.steps_per_task
+
+    def iterate(self) -> None:
+        weights = torch.as_tensor(self.preferences, dtype=torch.float32)
+        self.bench.ppo_iteration(self.policy, self.optimizer, weights, where="RA")
+        objectives = self.bench.evaluate(self.policy)
+        self.archive.add(
+            archive_entries(
+                self.bench,
+                self.policy,
+                self.preferences,
+                objectives,
+                iteration=self.iteration,
+                origin="ra",
+            )
+        )
+        self.iteration += 1
+
+    def meta_policy_state(self) -> None:
+        return None
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "iteration": self.iteration,
+            "policy": self.policy.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "archive": archive_state(self.archive),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.iteration = int(state["iteration"])
+        self.policy.load_state_dict(state["policy"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.archive = restore_archive(**state["archive"])
+        self.preferences = np.asarray(self.preferences)

@@ -1,0 +1,515 @@
+"""``pgmm bench``: rerun the paper's comparisons (Table I, Fig. 4, Fig. 5) with one command.
+
+A benchmark is the grid environments × algorithms × seeds, every run with the same PPO core, the
+same evaluation and the same step accounting. Each run lives in ``OUT/runs/<env>/<algo>/s<seed>``;
+a finished run leaves ``done.json`` there and is skipped by the next ``pgmm bench`` on the same
+``OUT`` (an unfinished one is resumed from its checkpoint), so an interrupted benchmark continues
+where it stopped. ``--jobs`` runs that many runs in parallel processes.
+
+Outputs:
+
+* ``table.md`` / ``table.csv``: mean and standard deviation over seeds of the hypervolume H and
+  the sparsity S of each algorithm's final Pareto archive, per environment, with each
+  algorithm's rank per row (1 is best: largest H, smallest S; ties share the average rank) and
+  the average rank per metric, laid out like Table I of the paper.
+* ``fronts_<env>.png`` (Fig. 4): the non-dominated objective vectors of each algorithm (the union
+  of its seeds' archives, filtered), one colour per algorithm.
+* with ``--adaptation``, ``adaptation_<env>.png`` (Fig. 5): hypervolume of the policies adapted
+  to 30 random new preferences over the adaptation iterations, starting from the PG-Meta-MORL
+  meta-policy (seed 0) versus from a random policy.
+
+As in PGMORL, H uses the origin as reference point and objective vectors with a negative entry
+are left out of the front H and S are computed on; the table's header says so.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import mo_metrics
+from pgmm.config import PPOConfig, RunConfig
+from pgmm.runs import RunFolder, atomic_write_text
+from pgmm.trainer import Settings, algorithm_spec
+
+DONE_FILE = "done.json"
+
+ALGORITHM_LABELS = {
+    "ra": "RA",
+    "moead": "MOEA/D",
+    "meta-morl": "Meta-MORL",
+    "pgmorl": "PGMORL",
+    "nsga2": "NSGA-II",
+    "pg-meta-morl": "PG-Meta-MORL",
+}
+
+# PGMORL's per-environment budgets (Xu et al., 2020, Appendix), used by `--preset paper`.
+PAPER_BUDGETS = {
+    "mo-HalfCheetah-v2": 30_000_000,
+    "mo-Hopper-v2": 48_000_000,
+    "mo-Swimmer-v2": 12_000_000,
+    "mo-Walker2d-v2": 30_000_000,
+    "mo-Ant-v2": 48_000_000,
+    "mo-Humanoid-v2": 120_000_000,
+    "mo-Hopper-v3": 120_000_000,
+}
+
+
+@dataclass(frozen=True)
+class Preset:
+    envs: tuple[str, ...]
+    algos: tuple[str, ...]
+    seeds: int
+    total_steps: dict[str, int]
+    ppo: dict[str, Any]
+    adaptation_preferences: int
+    adaptation_iterations: int
+
+
+PRESETS = {
+    "paper": Preset(
+        envs=tuple(PAPER_BUDGETS),
+        algos=("ra", "moead", "meta-morl", "pg-meta-morl"),
+        seeds=5,
+        total_steps=PAPER_BUDGETS,
+        ppo={},
+        adaptation_preferences=30,
+        adaptation_iterations=15,
+    ),
+    # Small enough for a 2-core machine in well under an hour: short rollouts, one env.
+    "quick": Preset(
+        envs=("mo-HalfCheetah-v2",),
+        algos=("ra", "moead", "meta-morl", "pg-meta-morl"),
+        seeds=2,
+        total_steps={"mo-HalfCheetah-v2": 240_000},
+        ppo={"steps_per_task": 1024, "num_minibatches": 16},
+        adaptation_preferences=30,
+        adaptation_iterations=5,
+    ),
+}
+
+
+@dataclass(frozen=True)
+class BenchPlan:
+    """The grid of one benchmark."""
+
+    envs: tuple[str, ...]
+    algos: tuple[str, ...]
+    seeds: tuple[int, ...]
+    total_steps: dict[str, int]
+    ppo: PPOConfig
+    adaptation_preferences: int = 30
+    adaptation_iterations: int = 15
+    algorithm_configs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """Config per algorithm name; an algorithm not listed runs with its defaults."""
+
+    def run_dir(self, out: Path, env: str, algo: str, seed: int) -> Path:
+        return out / "runs" / env / algo / f"s{seed}"
+
+    def settings(self, env: str, algo: str, seed: int) -> Settings:
+        return Settings(
+            algo=algo,
+            run=RunConfig(env_id=env, total_steps=self.total_steps[env], seed=seed),
+            ppo=self.ppo,
+            algorithm=self.algorithm_configs.get(algo) or algorithm_spec(algo).config_class(),
+        )
+
+
+def make_plan(
+    *,
+    preset: str | None = None,
+    envs: Sequence[str] | None = None,
+    algos: Sequence[str] | None = None,
+    seeds: int | None = None,
+    total_steps: int | None = None,
+    ppo_overrides: dict[str, Any] | None = None,
+    algorithm_configs: dict[str, Any] | None = None,
+    adaptation_preferences: int | None = None,
+    adaptation_iterations: int | None = None,
+) -> BenchPlan:
+    """Resolve a preset and explicit options (which win) into a :class:`BenchPlan`."""
+    if preset is not None and preset not in PRESETS:
+        raise ValueError(f"--preset: expected one of {sorted(PRESETS)}, got {preset!r}")
+    base = PRESETS[preset] if preset else None
+    env_list = tuple(envs) if envs else (base.envs if base else ("mo-HalfCheetah-v2",))
+    algo_list = tuple(algos) if algos else (base.algos if base else PRESETS["paper"].algos)
+    for algo in algo_list:
+        algorithm_spec(algo)
+    from pgmm.envs import check_env_id
+
+    for env in env_list:
+        check_env_id(env)
+    n_seeds = seeds if seeds is not None else (base.seeds if base else 5)
+    if n_seeds <= 0:
+        raise ValueError(f"--seeds: expected a positive number, got {n_seeds}")
+    if total_steps is not None:
+        if total_steps <= 0:
+            raise ValueError(f"--total-steps: expected a positive number, got {total_steps}")
+        budgets = {env: int(total_steps) for env in env_list}
+    elif base is not None:
+        budgets = {
+            env: base.total_steps.get(env, PAPER_BUDGETS.get(env, 1_000_000)) for env in env_list
+        }
+    else:
+        raise ValueError("--total-steps: required without --preset")
+    ppo_kwargs = dict(base.ppo) if base else {}
+    ppo_kwargs.update(ppo_overrides or {})
+    return BenchPlan(
+        envs=env_list,
+        algos=algo_list,
+        seeds=tuple(range(n_seeds)),
+        total_steps=budgets,
+        ppo=PPOConfig(**ppo_kwargs),
+        adaptation_preferences=adaptation_preferences
+        or (base.adaptation_preferences if base else 30),
+        adaptation_iterations=adaptation_iterations or (base.adaptation_iterations if base else 15),
+        algorithm_configs=dict(algorithm_configs or {}),
+    )
+
+
+def _run_one(settings_record: dict[str, Any], folder: str) -> str:
+    """Train one grid cell (in a worker process); resumes an unfinished folder."""
+    from pgmm.trainer import train
+
+    settings = Settings.from_dict(settings_record)
+    path = Path(folder)
+    resume = (path / "config.json").exists()
+    result = train(settings, path, resume=resume, progress="none")
+    positive = settings.run.positive_front_only
+    summary = {
+        "hypervolume": result.archive.hypervolume(positive_only=positive),
+        "sparsity": result.archive.sparsity(positive_only=positive),
+        "archive_size": len(result.archive),
+        "learning_steps": result.learning_steps,
+        "eval_steps": result.eval_steps,
+    }
+    atomic_write_text(path / DONE_FILE, json.dumps(summary, indent=2) + "\n")
+    return folder
+
+
+def run_grid(plan: BenchPlan, out: Path, *, jobs: int = 1, log: Any = print) -> list[Path]:
+    """Run every unfinished cell of the grid; returns the folders that were (re)run."""
+    if jobs <= 0:
+        raise ValueError(f"--jobs: expected a positive number, got {jobs}")
+    todo = []
+    for env in plan.envs:
+        for algo in plan.algos:
+            for seed in plan.seeds:
+                folder = plan.run_dir(out, env, algo, seed)
+                if (folder / DONE_FILE).exists():
+                    log(f"skip (finished): {folder}")
+                    continue
+                todo.append((plan.settings(env, algo, seed).to_dict(), str(folder)))
+    if jobs == 1:
+        for record, folder in todo:
+            log(f"run: {folder}")
+            _run_one(record, folder)
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(_run_one, record, folder) for record, folder in todo]
+            for future in futures:
+                log(f"finished: {future.result()}")
+    return [Path(folder) for _, folder in todo]
+
+
+# --- the table -----------------------------------------------------------------------------------
+
+
+def average_ranks(values: Sequence[float], *, larger_is_better: bool) -> list[float]:
+    """Rank 1 = best; tied values share the mean of the ranks they span.
+
+    Examples
+    --------
+    >>> average_ranks([5.0, 7.0, 5.0, 1.0], larger_is_better=True)
+    [2.5, 1.0, 2.5, 4.0]
+    >>> average_ranks([0.2, 0.1], larger_is_better=False)
+    [2.0, 1.0]
+    """
+    keys = [-v if larger_is_better else v for v in values]
+    order = sorted(range(len(keys)), key=lambda i: keys[i])
+    ranks = [0.0] * len(keys)
+    i = 0
+    while i < len(order):
+        j = i
+        while j + 1 < len(order) and keys[order[j + 1]] == keys[order[i]]:
+            j += 1
+        for t in range(i, j + 1):
+            ranks[order[t]] = (i + j) / 2 + 1
+        i = j + 1
+    return ranks
+
+
+@dataclass(frozen=True)
+class CellStats:
+    mean: float
+    std: float
+    runs: int
+
+
+def collect_results(plan: BenchPlan, out: Path) -> dict[tuple[str, str, str], CellStats]:
+    """(env, algo, metric) → mean/std over the finished seeds; metric is 'H' or 'S'."""
+    stats: dict[tuple[str, str, str], CellStats] = {}
+    for env in plan.envs:
+        for algo in plan.algos:
+            values: dict[str, list[float]] = {"H": [], "S": []}
+            for seed in plan.seeds:
+                done = plan.run_dir(out, env, algo, seed) / DONE_FILE
+                if done.exists():
+                    summary = json.loads(done.read_text())
+                    values["H"].append(float(summary["hypervolume"]))
+                    values["S"].append(float(summary["sparsity"]))
+            for metric, vals in values.items():
+                if vals:
+                    stats[env, algo, metric] = CellStats(
+                        float(np.mean(vals)), float(np.std(vals)), len(vals)
+                    )
+    return stats
+
+
+def _exponent(values: Sequence[float]) -> int:
+    finite = [abs(v) for v in values if math.isfinite(v) and v != 0]
+    return math.floor(math.log10(max(finite))) if finite else 0
+
+
+def build_table(
+    plan: BenchPlan, stats: dict[tuple[str, str, str], CellStats]
+) -> tuple[str, list[dict[str, Any]]]:
+    """The Table I layout as Markdown, plus the same content as CSV rows."""
+    labels = [ALGORITHM_LABELS.get(a, a) for a in plan.algos]
+    lines = [
+        "Hypervolume H (reference point: the origin) and sparsity S of the final Pareto archive; "
+        "objective vectors with a negative entry are left out of the front (as PGMORL). "
+        f"Mean ± std over {len(plan.seeds)} seed(s); (rank), 1 = best (largest H, smallest S).",
+        "",
+        "| Environment | Metric | " + " | ".join(labels) + " |",
+        "|---|---|" + "---|" * len(labels),
+    ]
+    csv_rows: list[dict[str, Any]] = []
+    rank_sums = {metric: [0.0] * len(plan.algos) for metric in ("H", "S")}
+    rows_per_metric = {"H": 0, "S": 0}
+    for env in plan.envs:
+        for metric in ("H", "S"):
+            cells = [stats.get((env, a, metric)) for a in plan.algos]
+            if any(c is None for c in cells):
+                lines.append(f"| {env} | {metric} | " + " | ".join("—" for _ in cells) + " |")
+                continue
+            means = [c.mean for c in cells]  # type: ignore[union-attr]
+            ranks = average_ranks(means, larger_is_better=metric == "H")
+            for i, r in enumerate(ranks):
+                rank_sums[metric][i] += r
+            rows_per_metric[metric] += 1
+            exp = _exponent(means)
+            scale = 10.0**exp
+            best = min(ranks)
+            text = []
+            for c, r in zip(cells, ranks, strict=True):
+                cell = f"{c.mean / scale:.2f} ± {c.std / scale:.2f} ({_rank_text(r)})"  # type: ignore[union-attr]
+                text.append(f"**{cell}**" if r == best else cell)
+            lines.append(f"| {env} | {metric} (×10^{exp}) | " + " | ".join(text) + " |")
+            for algo, c, r in zip(plan.algos, cells, ranks, strict=True):
+                csv_rows.append(
+                    {
+                        "env": env,
+                        "metric": metric,
+                        "algo": algo,
+                        "mean": c.mean,  # type: ignore[union-attr]
+                        "std": c.std,  # type: ignore[union-attr]
+                        "runs": c.runs,  # type: ignore[union-attr]
+                        "rank": r,
+                    }
+                )
+    for metric in ("H", "S"):
+        n = rows_per_metric[metric]
+        if n:
+            avg = [s / n for s in rank_sums[metric]]
+            lines.append(
+                f"| Average rank | {metric} | " + " | ".join(f"{a:.2f}" for a in avg) + " |"
+            )
+            for algo, a in zip(plan.algos, avg, strict=True):
+                csv_rows.append(
+                    {
+                        "env": "average",
+                        "metric": metric,
+                        "algo": algo,
+                        "mean": "",
+                        "std": "",
+                        "runs": "",
+                        "rank": a,
+                    }
+                )
+    return "\n".join(lines) + "\n", csv_rows
+
+
+def _rank_text(rank: float) -> str:
+    return str(int(rank)) if float(rank).is_integer() else f"{rank:.1f}"
+
+
+def write_table(plan: BenchPlan, out: Path) -> str:
+    stats = collect_results(plan, out)
+    markdown, rows = build_table(plan, stats)
+    atomic_write_text(out / "table.md", markdown)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(
+        buffer,
+        fieldnames=["env", "metric", "algo", "mean", "std", "runs", "rank"],
+        lineterminator="\n",
+    )
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(out / "table.csv", buffer.getvalue())
+    return markdown
+
+
+# --- figures -------------------------------------------------------------------------------------
+
+
+def _front_of_runs(folders: Sequence[Path], positive_only: bool) -> np.ndarray:
+    points = []
+    for folder in folders:
+        if (folder / DONE_FILE).exists():
+            record = RunFolder.open(folder).load_archive()
+            points += [entry["objectives"] for entry in record["entries"]]
+    if not points:
+        return np.empty((0, 0))
+    arr = np.asarray(points, dtype=np.float64)
+    if positive_only:
+        arr = arr[np.all(arr >= 0, axis=1)]
+    return mo_metrics.pareto_front(arr) if len(arr) else arr
+
+
+def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
+    """Fig. 4: one PNG per environment with every algorithm's non-dominated objective vectors."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for env in plan.envs:
+        fronts = {
+            algo: _front_of_runs([plan.run_dir(out, env, algo, s) for s in plan.seeds], True)
+            for algo in plan.algos
+        }
+        m = next((f.shape[1] for f in fronts.values() if f.size), 2)
+        fig = plt.figure(figsize=(6, 5))
+        ax = fig.add_subplot(111, projection="3d") if m == 3 else fig.add_subplot(111)
+        plotted = 0
+        for algo, front in fronts.items():
+            if not front.size:
+                continue
+            plotted += 1
+            label = ALGORITHM_LABELS.get(algo, algo)
+            if m == 3:
+                ax.scatter(front[:, 0], front[:, 1], front[:, 2], s=10, label=label)
+            else:
+                ax.scatter(front[:, 0], front[:, 1], s=12, label=label)
+        ax.set_xlabel("objective 1")
+        ax.set_ylabel("objective 2")
+        ax.set_title(f"{env}: non-dominated objective vectors")
+        if plotted:
+            ax.legend()
+        else:
+            ax.text(
+                0.5,
+                0.5,
+                "no non-negative objective vectors yet",
+                ha="center",
+                transform=ax.transAxes,
+            )
+        path = out / f"fronts_{env}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def adaptation_curves(
+    plan: BenchPlan, out: Path, env: str, *, seed: int = 0
+) -> dict[str, list[float]]:
+    """Fig. 5 data: HV of the adapted policies per iteration, meta-policy vs random init."""
+    from pgmm.adaptation import adapt
+
+    folder = plan.run_dir(out, env, "pg-meta-morl", seed)
+    if not (folder / DONE_FILE).exists():
+        raise ValueError(
+            f"--adaptation: needs a finished pg-meta-morl run for {env} (seed {seed}) in {folder}"
+        )
+    run = RunFolder.open(folder)
+    meta = run.load_policies()["meta"]
+    settings = Settings.from_dict(run.config())
+    m = int(run.load_archive()["reward_dim"])
+    rng = np.random.default_rng(10_000 + seed)
+    preferences = mo_metrics.random_weights(m, plan.adaptation_preferences, rng=rng)
+    curves = {}
+    for init, state in (("meta-policy", meta), ("random", None)):
+        result = adapt(
+            env,
+            state,
+            preferences,
+            iterations=plan.adaptation_iterations,
+            ppo=settings.ppo,
+            seed=seed,
+        )
+        curves[init] = [_positive_hv(h) for h in result.history]
+    atomic_write_text(out / f"adaptation_{env}.json", json.dumps(curves, indent=2) + "\n")
+    return curves
+
+
+def _positive_hv(points: np.ndarray) -> float:
+    kept = points[np.all(points >= 0, axis=1)]
+    return float(mo_metrics.hypervolume(kept, np.zeros(points.shape[1]))) if len(kept) else 0.0
+
+
+def plot_adaptation(curves: dict[str, list[float]], path: Path, env: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, values in curves.items():
+        ax.plot(range(len(values)), values, marker="o", ms=3, label=f"init: {label}")
+    ax.set_xlabel("adaptation iteration")
+    ax.set_ylabel("hypervolume of the adapted policies")
+    ax.set_title(f"{env}: adapting to new preferences")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run_bench(
+    plan: BenchPlan, out: str | Path, *, jobs: int = 1, adaptation: bool = False, log: Any = print
+) -> str:
+    """Run the grid, then write the table, the front plots and (optionally) Fig. 5."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(
+        out / "plan.json",
+        json.dumps(
+            {**dataclasses.asdict(plan), "ppo": dataclasses.asdict(plan.ppo)},
+            indent=2,
+            default=list,
+        )
+        + "\n",
+    )
+    run_grid(plan, out, jobs=jobs, log=log)
+    markdown = write_table(plan, out)
+    plot_fronts(plan, out)
+    if adaptation:
+        for env in plan.envs:
+            curves = adaptation_curves(plan, out, env)
+            plot_adaptation(curves, out / f"adaptation_{env}.png", env)
+    return markdown

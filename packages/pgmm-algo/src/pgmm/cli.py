@@ -1,0 +1,362 @@
+"""The ``pgmm`` command line: thin over :mod:`pgmm.trainer`, :mod:`pgmm.adaptation` and friends.
+
+Every config field is an option (``--steps-per-task 1024``, ``--no-lr-decay``); a TOML file given
+with ``--config`` sets them by section (``[run]``, ``[ppo]``, ``[algorithm]``); options on the
+command line win over the file, which wins over the defaults in :mod:`pgmm.config`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+import tomllib
+import typing
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pgmm.config import (
+    PPOConfig,
+    RunConfig,
+    config_from_mapping,
+    config_to_dict,
+    parse_field_text,
+)
+from pgmm.runs import RunFolder, RunFolderError
+from pgmm.trainer import (
+    Settings,
+    algorithm_names,
+    algorithm_spec,
+    front_table,
+    replace_total_steps,
+    train,
+)
+
+# `--env` is what users type; the config field is `env_id`.
+_ALIASES = {"env_id": ("--env", "--env-id")}
+
+
+class CLIError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``pgmm`` command."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = _build_parser(_pre_parse_algo(argv))
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except (CLIError, ValueError, RunFolderError) as exc:
+        print(f"pgmm {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"pgmm {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _pre_parse_algo(argv: list[str]) -> str:
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--algo", default="pg-meta-morl")
+    known, _ = pre.parse_known_args(argv)
+    return known.algo if known.algo in algorithm_names() else "pg-meta-morl"
+
+
+def _build_parser(algo: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pgmm",
+        description="PG-Meta-MORL and baselines for multi-objective continuous control.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "train",
+        help="train an algorithm and print the Pareto front it found",
+        description="Train; with no options, a short PG-Meta-MORL run on mo-HalfCheetah-v2.",
+    )
+    p.add_argument("--algo", default="pg-meta-morl", choices=algorithm_names())
+    p.add_argument(
+        "--out", type=Path, help="run folder to create (default: runs/<env>-s<seed>-<time>)"
+    )
+    p.add_argument("--config", type=Path, help="TOML file with [run], [ppo], [algorithm] tables")
+    p.add_argument("--resume", type=Path, metavar="RUN", help="continue the run in this folder")
+    p.add_argument(
+        "--quiet", action="store_true", help="one log line per iteration, no progress bar"
+    )
+    p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard scalars")
+    for section, cls in (
+        ("run", RunConfig),
+        ("ppo", PPOConfig),
+        ("algorithm", algorithm_spec(algo).config_class),
+    ):
+        group = p.add_argument_group(f"[{section}] settings")
+        _add_config_options(group, cls, section)
+    p.set_defaults(handler=_cmd_train)
+
+    p = sub.add_parser("adapt", help="adapt a run's meta-policy to a new preference (few-shot)")
+    p.add_argument("run", type=Path, metavar="RUN")
+    p.add_argument("--weights", required=True, help="the preference, e.g. 0.3,0.7 (sums to 1)")
+    p.add_argument("--iterations", type=int, default=15, help="PPO iterations (default: 15)")
+    p.add_argument(
+        "--init",
+        choices=("meta", "random"),
+        default="meta",
+        help="start from the meta-policy (default) or a random policy, the paper's comparison",
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--save", type=Path, help="write the adapted policy's weights here")
+    p.set_defaults(handler=_cmd_adapt)
+
+    p = sub.add_parser("eval", help="re-evaluate a run's archive; print the front, HV, sparsity")
+    p.add_argument("run", type=Path, metavar="RUN")
+    p.add_argument("--episodes", type=int, default=1, help="episodes per policy (default: 1)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(handler=_cmd_eval)
+
+    p = sub.add_parser("plot", help="PNG of the front and of HV / sparsity over env steps")
+    p.add_argument("run", type=Path, metavar="RUN")
+    p.add_argument("--out", type=Path, help="PNG file (default: RUN/front.png)")
+    p.set_defaults(handler=_cmd_plot)
+
+    p = sub.add_parser(
+        "bench",
+        help="rerun the paper's comparison grid: Table I, Fig. 4 fronts, Fig. 5 adaptation",
+    )
+    p.add_argument("--preset", choices=("paper", "quick"), help="a named grid (options below win)")
+    p.add_argument("--envs", help="comma-separated environment ids")
+    p.add_argument("--algos", help=f"comma-separated algorithms ({', '.join(algorithm_names())})")
+    p.add_argument("--seeds", type=int, help="seeds per (env, algo): 0..N-1")
+    p.add_argument("--total-steps", help="learning-step budget of every run (e.g. 3e6)")
+    p.add_argument("--steps-per-task", help="PPO rollout steps per policy per iteration")
+    p.add_argument("--out", type=Path, required=True, help="benchmark folder (resumable)")
+    p.add_argument("--jobs", type=int, default=1, help="runs in parallel (default: 1)")
+    p.add_argument(
+        "--adaptation", action="store_true", help="also make Fig. 5 (adaptation_<env>.png)"
+    )
+    p.set_defaults(handler=_cmd_bench)
+
+    p = sub.add_parser("envs", help="list the multi-objective environments")
+    p.set_defaults(handler=_cmd_envs)
+    return parser
+
+
+def _add_config_options(group: Any, cls: type, section: str) -> None:
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        flags = _ALIASES.get(f.name, ("--" + f.name.replace("_", "-"),))
+        doc = f.metadata.get("doc", "")
+        default = f.default
+        shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
+        if hints[f.name] is bool:
+            group.add_argument(
+                *flags,
+                dest=f"{section}.{f.name}",
+                action=argparse.BooleanOptionalAction,
+                default=argparse.SUPPRESS,
+                help=f"{doc} (default: {shown})",
+            )
+        else:
+            group.add_argument(
+                *flags,
+                dest=f"{section}.{f.name}",
+                default=argparse.SUPPRESS,
+                metavar=f.name.upper(),
+                help=f"{doc} (default: {shown})",
+            )
+
+
+def _settings_from_args(args: argparse.Namespace) -> Settings:
+    spec = algorithm_spec(args.algo)
+    tables: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
+    if args.config is not None:
+        tables = _read_toml(args.config, tables)
+    classes = {"run": RunConfig, "ppo": PPOConfig, "algorithm": spec.config_class}
+    for key, value in vars(args).items():
+        if "." in key:
+            section, name = key.split(".", 1)
+            if isinstance(value, bool):
+                tables[section][name] = value
+            else:
+                tables[section][name] = parse_field_text(classes[section], name, value)
+    return Settings(
+        algo=args.algo,
+        run=config_from_mapping(RunConfig, tables["run"], where="[run]"),
+        ppo=config_from_mapping(PPOConfig, tables["ppo"], where="[ppo]"),
+        algorithm=config_from_mapping(spec.config_class, tables["algorithm"], where="[algorithm]"),
+    )
+
+
+def _read_toml(path: Path, tables: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise CLIError(f"--config: {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CLIError(f"--config: {path} is not valid TOML ({exc})") from None
+    for key, value in data.items():
+        if key not in tables or not isinstance(value, dict):
+            raise CLIError(
+                f"--config: unexpected {key!r} in {path}; expected the tables [run], [ppo], "
+                "[algorithm]"
+            )
+        tables[key] = dict(value)
+    return tables
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    progress = "log" if args.quiet else "bar"
+    if args.resume is not None:
+        run = RunFolder.open(args.resume)
+        settings = Settings.from_dict(run.config())
+        if hasattr(args, "run.total_steps"):
+            steps = parse_field_text(RunConfig, "total_steps", getattr(args, "run.total_steps"))
+            settings = replace_total_steps(settings, steps)
+        out = args.resume
+    else:
+        settings = _settings_from_args(args)
+        out = args.out or Path("runs") / (
+            f"{settings.run.env_id}-s{settings.run.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+        )
+    _check_env(settings.run.env_id)
+    result = train(
+        settings,
+        out,
+        resume=args.resume is not None,
+        progress=progress,
+        tensorboard=args.tensorboard,
+    )
+    archive = result.archive
+    positive = settings.run.positive_front_only
+    print(f"run folder: {result.run_folder}")
+    print(
+        f"{settings.algo} on {settings.run.env_id}: {result.learning_steps} learning steps, "
+        f"{result.eval_steps} evaluation steps"
+    )
+    print(f"Pareto front ({len(archive)} policies):")
+    print(front_table(archive))
+    print(
+        f"hypervolume {archive.hypervolume(positive_only=positive):.6g}, "
+        f"sparsity {archive.sparsity(positive_only=positive):.6g}"
+    )
+    return 0
+
+
+def _check_env(env_id: str) -> None:
+    from pgmm.envs import check_env_id
+
+    check_env_id(env_id)
+
+
+def _parse_weights(text: str, reward_dim: int) -> np.ndarray:
+    try:
+        weights = np.array([float(x) for x in text.split(",")], dtype=np.float64)
+    except ValueError:
+        raise CLIError(f"--weights: expected comma-separated numbers, got {text!r}") from None
+    if weights.shape != (reward_dim,):
+        raise CLIError(
+            f"--weights: expected {reward_dim} numbers (one per objective), got {weights.size}"
+        )
+    if not np.all(np.isfinite(weights)) or np.any(weights < 0):
+        raise CLIError(f"--weights: expected non-negative numbers, got {text!r}")
+    if abs(weights.sum() - 1.0) > 1e-6:
+        raise CLIError(f"--weights: expected numbers summing to 1, got sum {weights.sum():.6g}")
+    return weights
+
+
+def _cmd_adapt(args: argparse.Namespace) -> int:
+    from pgmm.adaptation import adapt_run
+
+    if args.iterations <= 0:
+        raise CLIError(f"--iterations: expected a positive number, got {args.iterations}")
+    run = RunFolder.open(args.run)
+    settings = Settings.from_dict(run.config())
+    from pgmm.envs import reward_dim_of
+
+    weights = _parse_weights(args.weights, reward_dim_of(settings.run.env_id))
+    result = adapt_run(
+        run, weights[None, :], iterations=args.iterations, init=args.init, seed=args.seed
+    )
+    objectives = result.objectives[0]
+    print(
+        f"adapted from the {'meta-policy' if args.init == 'meta' else 'random policy'} to "
+        f"ω = ({', '.join(f'{w:.3f}' for w in weights)}) in {args.iterations} iterations "
+        f"({result.learning_steps} learning steps, {result.eval_steps} evaluation steps)"
+    )
+    print("objective vector: " + ", ".join(f"{f:.3f}" for f in objectives))
+    if args.save is not None:
+        from pgmm.runs import atomic_torch_save
+
+        atomic_torch_save(
+            args.save, {"policy": result.policy_states[0], "preference": weights.tolist()}
+        )
+        print(f"weights written to {args.save}")
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from pgmm.adaptation import evaluate_run
+
+    if args.episodes <= 0:
+        raise CLIError(f"--episodes: expected a positive number, got {args.episodes}")
+    run = RunFolder.open(args.run)
+    archive = evaluate_run(run, episodes=args.episodes, seed=args.seed)
+    settings = Settings.from_dict(run.config())
+    positive = settings.run.positive_front_only
+    print(f"re-evaluated {len(archive)} non-dominated policies ({args.episodes} episode(s) each):")
+    print(front_table(archive))
+    print(
+        f"hypervolume {archive.hypervolume(positive_only=positive):.6g}, "
+        f"sparsity {archive.sparsity(positive_only=positive):.6g}"
+    )
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from pgmm.plotting import plot_run
+
+    run = RunFolder.open(args.run)
+    out = args.out or run.path / "front.png"
+    plot_run(run, out)
+    print(f"wrote {out}")
+    return 0
+
+
+def _split(text: str | None) -> list[str] | None:
+    return [part.strip() for part in text.split(",") if part.strip()] if text else None
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from pgmm.bench import make_plan, run_bench
+
+    total = None
+    if args.total_steps is not None:
+        total = parse_field_text(RunConfig, "total_steps", args.total_steps)
+    ppo = {}
+    if args.steps_per_task is not None:
+        ppo["steps_per_task"] = parse_field_text(PPOConfig, "steps_per_task", args.steps_per_task)
+    plan = make_plan(
+        preset=args.preset,
+        envs=_split(args.envs),
+        algos=_split(args.algos),
+        seeds=args.seeds,
+        total_steps=total,
+        ppo_overrides=ppo,
+    )
+    markdown = run_bench(plan, args.out, jobs=args.jobs, adaptation=args.adaptation)
+    print(markdown)
+    print(f"wrote {args.out / 'table.md'}, {args.out / 'table.csv'} and the figures")
+    return 0
+
+
+def _cmd_envs(args: argparse.Namespace) -> int:
+    from pgmm.envs import describe_envs
+
+    print(describe_envs())
+    return 0
+
+
+__all__ = ["config_to_dict", "main"]

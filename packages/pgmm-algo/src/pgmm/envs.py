@@ -1,0 +1,83 @@
+"""Which environments ``pgmm`` can train on, checked before any work starts."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+
+import mo_mujoco_envs  # noqa: F401  (registers the mo-* ids)
+
+
+def trainable_env_ids() -> list[str]:
+    """Registered ids with a batched vector entry point (the ones ``pgmm`` trains on)."""
+    return sorted(
+        env_id
+        for env_id, spec in gymnasium.registry.items()
+        if spec.vector_entry_point is not None and env_id.startswith("mo-")
+    )
+
+
+def check_env_id(env_id: str) -> None:
+    """Raise ``ValueError`` naming ``--env`` if pgmm cannot train on ``env_id``; suggest ids."""
+    known = trainable_env_ids()
+    spec = gymnasium.registry.get(env_id)
+    if spec is not None and spec.vector_entry_point is not None:
+        return
+    close = difflib.get_close_matches(env_id, known, n=3, cutoff=0.5)
+    hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    if spec is not None:
+        raise ValueError(
+            f"--env: {env_id!r} has no batched vector entry point, which pgmm needs{hint} "
+            "(`pgmm envs` lists the ones it can train on)"
+        )
+    raise ValueError(f"--env: unknown environment {env_id!r}{hint} (`pgmm envs` lists them)")
+
+
+@dataclass(frozen=True)
+class EnvDims:
+    """Sizes of one copy of an environment."""
+
+    obs_dim: int
+    act_dim: int
+    reward_dim: int
+
+
+def env_dims(env_id: str) -> EnvDims:
+    """Observation, action and reward sizes of ``env_id``, read off a one-copy vector env."""
+    check_env_id(env_id)
+    env = gymnasium.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
+    try:
+        return EnvDims(
+            obs_dim=int(np.prod(env.single_observation_space.shape)),
+            act_dim=int(np.prod(env.single_action_space.shape)),
+            reward_dim=int(env.reward_dim),
+        )
+    finally:
+        env.close()
+
+
+def reward_dim_of(env_id: str) -> int:
+    """Number of objectives of ``env_id``."""
+    return env_dims(env_id).reward_dim
+
+
+def describe_envs() -> str:
+    """A table of the trainable environments: id, objectives, observation/action sizes, horizon."""
+    rows = [("id", "objectives", "obs", "act", "max steps")]
+    for env_id in trainable_env_ids():
+        dims = env_dims(env_id)
+        horizon = gymnasium.registry[env_id].max_episode_steps
+        rows.append(
+            (
+                env_id,
+                str(dims.reward_dim),
+                str(dims.obs_dim),
+                str(dims.act_dim),
+                "-" if horizon is None else str(horizon),
+            )
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows)

@@ -1,0 +1,570 @@
+"""K independent Gaussian actor-critics with stacked parameters.
+
+Every algorithm in this package trains several policies side by side (one per preference, or
+the meta-policy and its adapted copies). Running them one small network at a time costs far more
+in per-call overhead than in arithmetic, so :class:`StackedPolicy` keeps the parameters of all
+K policies in one ``[K, P]`` tensor and evaluates them with batched matrix products: one call
+per layer whatever K is. The policies never interact: policy k's outputs depend only on row k
+of the parameters, and so do its gradients.
+
+Three ways through the same networks, all reading the same parameter memory: torch with
+autograd (:meth:`StackedPolicy.evaluate_actions`, the reference and the flexible path), numpy
+for acting (:meth:`StackedPolicy.act`: one env step's few observations cost far less per call
+in numpy than in torch), and a numpy forward/backward pair for the PPO update
+(:meth:`StackedPolicy.train_forward`, :meth:`StackedPolicy.train_backward`). The tests hold
+them to each other.
+
+Each policy is the PGMORL / CleanRL MuJoCo actor-critic: separate actor and critic MLPs (tanh),
+orthogonal initialisation (gain √2 on hidden layers, 0.01 on the action mean, 1 on the value
+head), a state-independent log-std, and a critic with one output per objective (the vectorised
+value function of Section IV.B). Each policy owns its running observation normaliser and the
+moments of its per-objective return scaler, as buffers, so copying a policy copies them too.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from pgmm.ppo import merge_moments_
+
+if TYPE_CHECKING:
+    from pgmm.config import PPOConfig
+
+__all__ = ["StackedPolicy"]
+
+_NORM_EPS = 1e-8  # added to variances before the square root, as gym/baselines do
+_INITIAL_COUNT = 1e-4  # pseudo-count of the initial moments (mean 0, var 1), as baselines
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+_BUFFERS = ("obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_count")
+
+
+def _layer_shapes(name: str, sizes: Sequence[int]) -> list[tuple[str, tuple[int, ...], float]]:
+    # (parameter name, per-policy shape, orthogonal gain; 0 means "zeros")
+    shapes = []
+    last = len(sizes) - 2
+    for i, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
+        gain = math.sqrt(2.0) if i < last else {"actor": 0.01, "critic": 1.0}[name]
+        shapes.append((f"{name}_w{i}", (n_in, n_out), gain))
+        shapes.append((f"{name}_b{i}", (1, n_out), 0.0))
+    return shapes
+
+
+class StackedPolicy(nn.Module):
+    """K independent Gaussian actor-critics evaluated together.
+
+    Parameters
+    ----------
+    num_policies : int
+        K, the number of independent policies in the stack.
+    obs_dim, act_dim, reward_dim : int
+        Sizes of an observation, an action and a reward vector (m objectives).
+    hidden_sizes : sequence of int, default (64, 64)
+        Hidden widths of both the actor and the critic MLP.
+    init_log_std : float, default 0.0
+        Initial value of the state-independent log-std of every action dimension.
+    normalize_obs : bool, default True
+        Normalise observations with the running mean and variance held in the buffers
+        ``obs_mean``/``obs_var``. If False, observations go to the networks unchanged.
+    obs_clip : float or None, default 10.0
+        Clip normalised observations to ±this (ignored when ``normalize_obs`` is False).
+    generator : torch.Generator, optional
+        Source of randomness for the orthogonal initialisation.
+
+    Notes
+    -----
+    All inputs are batched by policy: observations are ``[K, B, obs_dim]`` raw (unnormalised)
+    observations, row k going to policy k. Parameters are float32. The module's parameters
+    are views into one ``[K, P]`` tensor, :attr:`flat_parameters`; they must be changed in
+    place (``load_state_dict``, :meth:`load_policy_state`, an optimiser step on
+    :attr:`flat_parameters`), never replaced, so do not call ``.to(dtype)`` on a stack.
+
+    Examples
+    --------
+    >>> import numpy as np, torch
+    >>> policy = StackedPolicy(2, 3, 2, 2, generator=torch.Generator().manual_seed(0))
+    >>> actions, log_prob, values = policy.act(np.zeros((2, 5, 3)))
+    >>> actions.shape, log_prob.shape, values.shape
+    ((2, 5, 2), (2, 5), (2, 5, 2))
+    >>> policy.select([1, 1, 0]).num_policies
+    3
+    """
+
+    def __init__(
+        self,
+        num_policies: int,
+        obs_dim: int,
+        act_dim: int,
+        reward_dim: int,
+        *,
+        hidden_sizes: Sequence[int] = (64, 64),
+        init_log_std: float = 0.0,
+        normalize_obs: bool = True,
+        obs_clip: float | None = 10.0,
+        generator: torch.Generator | None = None,
+    ) -> None:
+        super().__init__()
+        for name, value in (
+            ("num_policies", num_policies),
+            ("obs_dim", obs_dim),
+            ("act_dim", act_dim),
+            ("reward_dim", reward_dim),
+        ):
+            if not isinstance(value, int | np.integer) or value <= 0:
+                raise ValueError(f"{name}: expected a positive integer, got {value!r}")
+        hidden_sizes = tuple(int(h) for h in hidden_sizes)
+        if not hidden_sizes or min(hidden_sizes) <= 0:
+            raise ValueError(
+                f"hidden_sizes: expected one or more positive widths, got {hidden_sizes}"
+            )
+        if obs_clip is not None and not obs_clip > 0:
+            raise ValueError(f"obs_clip: expected a positive value or None, got {obs_clip!r}")
+        self._k = int(num_policies)
+        self._obs_dim, self._act_dim, self._reward_dim = int(obs_dim), int(act_dim), int(reward_dim)
+        self._hidden_sizes = hidden_sizes
+        self.normalize_obs = bool(normalize_obs)
+        self.obs_clip = None if obs_clip is None else float(obs_clip)
+
+        shapes = _layer_shapes("actor", (obs_dim, *hidden_sizes, act_dim))
+        shapes.append(("log_std", (act_dim,), float("nan")))
+        shapes += _layer_shapes("critic", (obs_dim, *hidden_sizes, reward_dim))
+        self._param_names = [name for name, _, _ in shapes]
+        self._param_shapes = [shape for _, shape, _ in shapes]
+        total = sum(math.prod(shape) for shape in self._param_shapes)
+        # All parameters live in one [K, P] tensor (and their gradients in another): the
+        # module's parameters are views of it, one Adam parameter per policy is a row of it.
+        self._flat = torch.zeros(self._k, total)
+        self._flat_grad = torch.zeros(self._k, total)
+        self._rows = [self._flat[k] for k in range(self._k)]
+        self._attach_gradients()
+        for (name, shape, gain), view in zip(shapes, self._views(self._flat).values(), strict=True):
+            self.register_parameter(name, nn.Parameter(view))
+            with torch.no_grad():
+                if name == "log_std":
+                    view.fill_(init_log_std)
+                elif gain > 0:
+                    for k in range(self._k):
+                        # Initialise the [out, in] matrix as nn.Linear would, stored transposed.
+                        weight = torch.empty(shape[1], shape[0])
+                        nn.init.orthogonal_(weight, gain=gain, generator=generator)
+                        view[k].copy_(weight.T)
+        self._actor_layers = self._layers("actor")
+        self._critic_layers = self._layers("critic")
+        # numpy views of the same memory, for act() and the training engine
+        self._np_actor = [(w.detach().numpy(), b.detach().numpy()) for w, b in self._actor_layers]
+        self._np_critic = [(w.detach().numpy(), b.detach().numpy()) for w, b in self._critic_layers]
+        self._np_log_std = self.log_std.detach().numpy()
+        grads = {name: view.numpy() for name, view in self._views(self._flat_grad).items()}
+        n_layers = len(self._actor_layers)
+        self._np_actor_grads = [
+            (grads[f"actor_w{i}"], grads[f"actor_b{i}"]) for i in range(n_layers)
+        ]
+        self._np_critic_grads = [
+            (grads[f"critic_w{i}"], grads[f"critic_b{i}"]) for i in range(n_layers)
+        ]
+        self._np_log_std_grad = grads["log_std"]
+
+        k, f64 = self._k, torch.float64
+        self.register_buffer("obs_mean", torch.zeros(k, obs_dim, dtype=f64))
+        self.register_buffer("obs_var", torch.ones(k, obs_dim, dtype=f64))
+        self.register_buffer("obs_count", torch.full((k,), _INITIAL_COUNT, dtype=f64))
+        self.register_buffer("ret_mean", torch.zeros(k, reward_dim, dtype=f64))
+        self.register_buffer("ret_var", torch.ones(k, reward_dim, dtype=f64))
+        self.register_buffer("ret_count", torch.full((k,), _INITIAL_COUNT, dtype=f64))
+
+    @classmethod
+    def from_config(
+        cls,
+        num_policies: int,
+        obs_dim: int,
+        act_dim: int,
+        reward_dim: int,
+        config: PPOConfig,
+        *,
+        generator: torch.Generator | None = None,
+    ) -> StackedPolicy:
+        """A fresh stack with the network settings of a :class:`~pgmm.config.PPOConfig`."""
+        return cls(
+            num_policies,
+            obs_dim,
+            act_dim,
+            reward_dim,
+            hidden_sizes=config.hidden_sizes,
+            init_log_std=config.init_log_std,
+            normalize_obs=config.normalize_obs,
+            obs_clip=config.obs_clip,
+            generator=generator,
+        )
+
+    def _views(self, flat: torch.Tensor) -> dict[str, torch.Tensor]:
+        # per-parameter views of a [K, P] tensor laid out like the parameters
+        views, offset = {}, 0
+        for name, shape in zip(self._param_names, self._param_shapes, strict=True):
+            size = math.prod(shape)
+            views[name] = flat[:, offset : offset + size].view(self._k, *shape)
+            offset += size
+        return views
+
+    def _layers(self, name: str) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        n = len(self._hidden_sizes) + 1
+        return [(getattr(self, f"{name}_w{i}"), getattr(self, f"{name}_b{i}")) for i in range(n)]
+
+    # ----------------------------------------------------------------------------- properties
+    @property
+    def num_policies(self) -> int:
+        """K, the number of policies in the stack."""
+        return self._k
+
+    @property
+    def obs_dim(self) -> int:
+        """Size of one observation."""
+        return self._obs_dim
+
+    @property
+    def act_dim(self) -> int:
+        """Size of one action."""
+        return self._act_dim
+
+    @property
+    def reward_dim(self) -> int:
+        """Number of objectives m (outputs of each critic)."""
+        return self._reward_dim
+
+    @property
+    def hidden_sizes(self) -> tuple[int, ...]:
+        """Hidden widths of the actor and critic MLPs."""
+        return self._hidden_sizes
+
+    @property
+    def flat_parameters(self) -> torch.Tensor:
+        """All parameters as one ``[K, P]`` tensor; row k is policy k (a live view, not a copy)."""
+        return self._flat
+
+    @property
+    def flat_gradients(self) -> torch.Tensor:
+        """The ``[K, P]`` gradient buffer that :meth:`assign_gradients` fills."""
+        return self._flat_grad
+
+    @property
+    def parameter_list(self) -> list[torch.Tensor]:
+        """The module's parameters, in the column order of :attr:`flat_parameters`."""
+        return [getattr(self, name) for name in self._param_names]
+
+    @property
+    def policy_parameters(self) -> list[torch.Tensor]:
+        """K tensors ``[P]``, the rows of :attr:`flat_parameters`, each with the matching row
+        of :attr:`flat_gradients` as ``.grad``: the parameters to give an optimiser, which then
+        keeps its state (e.g. Adam's step count) per policy."""
+        return self._rows
+
+    def assign_gradients(self, grads: Sequence[torch.Tensor]) -> torch.Tensor:
+        """Write gradients for :attr:`parameter_list` into :attr:`flat_gradients` (returned)."""
+        if self._rows[0].grad is None:  # an optimiser's zero_grad() detached the buffer
+            self._attach_gradients()
+        torch.cat([g.reshape(self._k, -1) for g in grads], dim=1, out=self._flat_grad)
+        return self._flat_grad
+
+    def _attach_gradients(self) -> None:
+        for row, grad in zip(self._rows, self._flat_grad, strict=True):
+            row.grad = grad
+
+    # ------------------------------------------------------------------------------- networks
+    def normalize_observations(self, obs: torch.Tensor | np.ndarray) -> torch.Tensor:
+        """Normalise and clip raw observations ``[K, B, obs_dim]`` with each policy's moments.
+
+        Returns a float32 tensor; the moments are not updated.
+        """
+        obs = self._check_obs(obs)
+        if not self.normalize_obs:
+            return obs.to(torch.float32)
+        x = (obs - self.obs_mean[:, None]) / torch.sqrt(self.obs_var + _NORM_EPS)[:, None]
+        if self.obs_clip is not None:
+            x = x.clamp_(-self.obs_clip, self.obs_clip)
+        return x.to(torch.float32)
+
+    def act(
+        self,
+        obs: np.ndarray,
+        *,
+        deterministic: bool = False,
+        rng: np.random.Generator | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sample actions for raw observations ``[K, B, obs_dim]``; numpy in, numpy out.
+
+        The acting path of rollouts and evaluation. It computes exactly the networks of
+        :meth:`evaluate_actions`, but in numpy on views of the same parameters, because for the
+        few observations of one env step numpy's per-call cost is a fraction of torch's.
+
+        Parameters
+        ----------
+        obs : ndarray [K, B, obs_dim]
+            Raw observations; row k goes to policy k.
+        deterministic : bool, default False
+            Return the Gaussian's mean instead of a sample.
+        rng : numpy.random.Generator, optional
+            Source of the Gaussian noise (a fresh unseeded one if omitted).
+
+        Returns
+        -------
+        actions : ndarray [K, B, act_dim] float32
+            Unclipped samples (the mean if ``deterministic``).
+        log_prob : ndarray [K, B] float32
+            Log-density of ``actions`` under each policy.
+        values : ndarray [K, B, m] float32
+            Vector value estimates, in the units of the scaled rewards.
+        """
+        x = self._normalize_numpy(obs)
+        mean = _mlp_numpy(x, self._np_actor)[0]
+        values = _mlp_numpy(x, self._np_critic)[0]
+        log_std = self._np_log_std
+        log_norm = (log_std.sum(-1) + np.float32(self._act_dim * _LOG_SQRT_2PI))[:, None]
+        if deterministic:
+            return mean, np.repeat(-log_norm, mean.shape[1], axis=1), values
+        if rng is None:
+            rng = np.random.default_rng()
+        noise = rng.standard_normal(mean.shape, dtype=np.float32)
+        actions = mean + noise * np.exp(log_std)[:, None]
+        log_prob = np.float32(-0.5) * np.square(noise).sum(-1) - log_norm
+        return actions, log_prob, values
+
+    def values_numpy(self, obs: np.ndarray) -> np.ndarray:
+        """The critic part of :meth:`act`: values ``[K, B, m]`` float32 for raw observations."""
+        return _mlp_numpy(self._normalize_numpy(obs), self._np_critic)[0]
+
+    def _normalize_numpy(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        if obs.ndim != 3 or obs.shape[0] != self._k or obs.shape[2] != self._obs_dim:
+            raise ValueError(
+                f"obs: expected shape [K={self._k}, B, obs_dim={self._obs_dim}], "
+                f"got {list(obs.shape)}"
+            )
+        if not self.normalize_obs:
+            return obs.astype(np.float32)
+        mean, var = self.obs_mean.numpy(), self.obs_var.numpy()
+        x = (obs - mean[:, None]) / np.sqrt(var + _NORM_EPS)[:, None]
+        if self.obs_clip is not None:
+            np.clip(x, -self.obs_clip, self.obs_clip, out=x)
+        return x.astype(np.float32)
+
+    def evaluate_actions(
+        self, obs: torch.Tensor | np.ndarray, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Log-probabilities ``[K, B]``, entropies ``[K, B]`` and values ``[K, B, m]``.
+
+        Differentiable with respect to the parameters; ``obs`` are raw observations.
+        """
+        return self.evaluate_normalized(self.normalize_observations(obs), actions)
+
+    def evaluate_normalized(
+        self, x: torch.Tensor, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """:meth:`evaluate_actions` for observations already passed through the normaliser."""
+        mean = _mlp(x, self._actor_layers)
+        log_std = self.log_std
+        z = (actions - mean) * torch.exp(-log_std)[:, None]
+        log_std_sum = log_std.sum(-1)
+        log_prob = (
+            -0.5 * z.square().sum(-1) - (log_std_sum + self._act_dim * _LOG_SQRT_2PI)[:, None]
+        )
+        entropy = log_std_sum + self._act_dim * (0.5 + _LOG_SQRT_2PI)
+        return log_prob, entropy[:, None].expand(log_prob.shape), _mlp(x, self._critic_layers)
+
+    def train_forward(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[Any, ...]]:
+        """Action means ``[K, B, act_dim]`` and values ``[K, B, m]`` of normalised observations,
+        plus what :meth:`train_backward` needs (numpy, float32).
+
+        The training engine of :func:`pgmm.ppo.ppo_update`: a forward and a hand-written
+        backward pass in numpy cost a fraction of autograd's per-operation overhead for these
+        small networks. :meth:`evaluate_normalized` is the same function with autograd.
+        """
+        mean, actor_hidden = _mlp_numpy(x, self._np_actor)
+        values, critic_hidden = _mlp_numpy(x, self._np_critic)
+        return mean, values, (x, actor_hidden, critic_hidden)
+
+    def train_backward(
+        self,
+        cache: tuple[Any, ...],
+        grad_mean: np.ndarray,
+        grad_log_std: np.ndarray,
+        grad_values: np.ndarray,
+    ) -> torch.Tensor:
+        """Backpropagate loss gradients w.r.t. the outputs of :meth:`train_forward` (and the
+        log-std ``[K, act_dim]``) into :attr:`flat_gradients`, which is returned."""
+        if self._rows[0].grad is None:  # an optimiser's zero_grad() detached the buffer
+            self._attach_gradients()
+        x, actor_hidden, critic_hidden = cache
+        _mlp_backward(x, actor_hidden, self._np_actor, grad_mean, self._np_actor_grads)
+        np.copyto(self._np_log_std_grad, grad_log_std)
+        _mlp_backward(x, critic_hidden, self._np_critic, grad_values, self._np_critic_grads)
+        return self._flat_grad
+
+    def values(self, obs: torch.Tensor | np.ndarray) -> torch.Tensor:
+        """Vector value estimates ``[K, B, m]`` for raw observations (no gradients)."""
+        with torch.inference_mode():
+            return _mlp(self.normalize_observations(obs), self._critic_layers)
+
+    def _check_obs(self, obs: torch.Tensor | np.ndarray) -> torch.Tensor:
+        obs = torch.as_tensor(obs)
+        if obs.ndim != 3 or obs.shape[0] != self._k or obs.shape[2] != self._obs_dim:
+            raise ValueError(
+                f"obs: expected shape [K={self._k}, B, obs_dim={self._obs_dim}], "
+                f"got {list(obs.shape)}"
+            )
+        return obs
+
+    # ----------------------------------------------------------------------------- normaliser
+    def update_obs_normalizer(self, obs: torch.Tensor | np.ndarray) -> None:
+        """Merge a batch of raw observations ``[K, B, obs_dim]`` into each policy's moments."""
+        obs = np.asarray(obs, dtype=np.float64)
+        if obs.ndim != 3 or obs.shape[0] != self._k or obs.shape[2] != self._obs_dim:
+            raise ValueError(
+                f"obs: expected shape [K={self._k}, B, obs_dim={self._obs_dim}], "
+                f"got {list(obs.shape)}"
+            )
+        merge_moments_(self.obs_mean.numpy(), self.obs_var.numpy(), self.obs_count.numpy(), obs)
+
+    # --------------------------------------------------------------------------------- copies
+    def policy_state(self, k: int) -> dict[str, torch.Tensor]:
+        """A detached copy of policy ``k``: its parameters and normaliser buffers.
+
+        The result holds only tensors, so it round-trips through :func:`torch.save` and
+        ``torch.load(weights_only=True)``.
+        """
+        k = self._check_index(k)
+        state = {name: getattr(self, name)[k].detach().clone() for name in self._param_names}
+        state.update({name: getattr(self, name)[k].clone() for name in _BUFFERS})
+        return state
+
+    def load_policy_state(self, k: int, state: Mapping[str, torch.Tensor]) -> None:
+        """Overwrite policy ``k`` (parameters and buffers) with a :meth:`policy_state`."""
+        k = self._check_index(k)
+        expected = set(self._param_names) | set(_BUFFERS)
+        if set(state) != expected:
+            missing, extra = sorted(expected - set(state)), sorted(set(state) - expected)
+            raise ValueError(
+                f"state: keys do not match this stack (missing {missing}, extra {extra})"
+            )
+        with torch.no_grad():
+            for name in (*self._param_names, *_BUFFERS):
+                target = getattr(self, name)[k]
+                value = torch.as_tensor(state[name])
+                if value.shape != target.shape:
+                    raise ValueError(
+                        f"state[{name!r}]: expected shape {list(target.shape)}, "
+                        f"got {list(value.shape)}"
+                    )
+                target.copy_(value)
+
+    @classmethod
+    def from_states(
+        cls,
+        states: Sequence[Mapping[str, torch.Tensor]],
+        *,
+        normalize_obs: bool = True,
+        obs_clip: float | None = 10.0,
+    ) -> StackedPolicy:
+        """A stack of ``len(states)`` policies from :meth:`policy_state` dictionaries.
+
+        Sizes are read from the first state; every state must have the same shapes.
+        """
+        if len(states) == 0:
+            raise ValueError("states: expected at least one policy state, got none")
+        first = states[0]
+        if "actor_w0" not in first or "log_std" not in first:
+            raise ValueError("states: expected policy_state() dictionaries")
+        n_layers = sum(1 for name in first if name.startswith("actor_w"))
+        hidden = tuple(int(first[f"actor_w{i}"].shape[1]) for i in range(n_layers - 1))
+        policy = cls(
+            len(states),
+            int(first["actor_w0"].shape[0]),
+            int(first["log_std"].shape[0]),
+            int(first[f"critic_w{n_layers - 1}"].shape[1]),
+            hidden_sizes=hidden,
+            normalize_obs=normalize_obs,
+            obs_clip=obs_clip,
+        )
+        for k, state in enumerate(states):
+            policy.load_policy_state(k, state)
+        return policy
+
+    def select(self, indices: Sequence[int]) -> StackedPolicy:
+        """A new stack holding copies of the policies at ``indices`` (repeats allowed)."""
+        indices = [self._check_index(k) for k in indices]
+        if not indices:
+            raise ValueError("indices: expected at least one policy index, got none")
+        states = [self.policy_state(k) for k in indices]
+        return self.from_states(states, normalize_obs=self.normalize_obs, obs_clip=self.obs_clip)
+
+    def replicate(self, num: int) -> StackedPolicy:
+        """A stack of ``K * num`` copies: copy j of policy k sits at index ``k * num + j``."""
+        if not isinstance(num, int | np.integer) or num <= 0:
+            raise ValueError(f"num: expected a positive integer, got {num!r}")
+        return self.select([k for k in range(self._k) for _ in range(num)])
+
+    def copy(self) -> StackedPolicy:
+        """An independent copy of the whole stack (``copy.deepcopy`` does the same)."""
+        return self.select(range(self._k))
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> StackedPolicy:
+        # The default deepcopy would not keep the parameters as views of one flat tensor.
+        return self.copy()
+
+    def _check_index(self, k: int) -> int:
+        if not isinstance(k, int | np.integer) or not -self._k <= k < self._k:
+            raise ValueError(f"k: expected a policy index in [0, {self._k}), got {k!r}")
+        return int(k) % self._k
+
+    def extra_repr(self) -> str:
+        return (
+            f"num_policies={self._k}, obs_dim={self._obs_dim}, act_dim={self._act_dim}, "
+            f"reward_dim={self._reward_dim}, hidden_sizes={self._hidden_sizes}"
+        )
+
+
+def _mlp_numpy(
+    x: np.ndarray, layers: Sequence[tuple[np.ndarray, np.ndarray]]
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    # The MLP's output and its hidden activations (kept for the backward pass).
+    hidden = []
+    for weight, bias in layers[:-1]:
+        x = np.matmul(x, weight)
+        x += bias
+        np.tanh(x, out=x)
+        hidden.append(x)
+    weight, bias = layers[-1]
+    return np.matmul(x, weight) + bias, hidden
+
+
+def _mlp_backward(
+    x: np.ndarray,
+    hidden: Sequence[np.ndarray],
+    layers: Sequence[tuple[np.ndarray, np.ndarray]],
+    grad: np.ndarray,
+    grads_out: Sequence[tuple[np.ndarray, np.ndarray]],
+) -> None:
+    # Reverse mode through the tanh(x W + b) layers; writes dL/dW and dL/db into grads_out.
+    # (Bias sums as a product with ones and W.T made contiguous first: both measured faster.)
+    inputs = [x, *hidden]
+    ones = np.ones((1, 1, x.shape[1]), dtype=x.dtype)
+    for i in range(len(layers) - 1, -1, -1):
+        grad_weight, grad_bias = grads_out[i]
+        np.matmul(inputs[i].transpose(0, 2, 1), grad, out=grad_weight)
+        np.matmul(ones, grad, out=grad_bias)
+        if i:
+            grad = np.matmul(grad, np.ascontiguousarray(layers[i][0].transpose(0, 2, 1)))
+            tanh_grad = inputs[i] * inputs[i]
+            np.subtract(1.0, tanh_grad, out=tanh_grad)  # tanh' = 1 − tanh²
+            grad *= tanh_grad
+
+
+def _mlp(x: torch.Tensor, layers: Sequence[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
+    for weight, bias in layers[:-1]:
+        x = torch.tanh(torch.baddbmm(bias, x, weight))
+    weight, bias = layers[-1]
+    return torch.baddbmm(bias, x, weight)

@@ -1,0 +1,787 @@
+"""Multi-objective PPO: per-objective GAE, preference-scalarised advantages, clipped loss.
+
+The pieces of Section IV.B of the paper, as small functions:
+
+- a vectorised value function V(s) ∈ R^m, trained with the MSE to per-objective GAE(λ) returns;
+- the per-objective advantages scalarised by the task's preference ω, A_ω = ωᵀA, then
+  normalised; the clipped PPO surrogate on A_ω;
+- the running normalisers: observation moments and, per objective, the moments of the
+  discounted return whose standard deviation scales that objective's reward (PGMORL).
+
+:func:`ppo_update` runs the whole update of K policies at once on a
+:class:`~pgmm.nets.StackedPolicy`: one batched forward and backward per minibatch, with each
+policy shuffling its own samples, its own gradient-norm clipping and its own Adam state
+(one Adam parameter per policy, :func:`make_optimizer`), so the result is that of K
+independent PPO learners. Its gradient is written out by hand in numpy, because for networks
+this small autograd's per-operation overhead would dominate; :func:`ppo_loss` is the same
+objective in autograd form, and the tests hold the two to each other.
+
+Choices where the paper is silent (the defaults follow PGMORL's reference code):
+
+- Rewards are scaled per objective for learning, but the per-objective advantages are
+  multiplied back by the return scale before the weighted sum, so ω weighs the objectives in
+  their raw units, as in PGMORL (``unscale_advantages`` in :func:`make_batch`).
+- The value loss is ``0.5 · mean((V − V̂)²)`` over samples and objectives (PGMORL), i.e. the
+  paper's E‖V − V̂‖² divided by 2m; it is weighted by ``value_coef``.
+- A time-limit truncation bootstraps from V of the episode's final observation; a termination
+  does not.
+- Scalarised advantages are normalised per policy and per minibatch, as ``PPOConfig`` says
+  (CleanRL's choice; PGMORL's code normalises over the whole rollout).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+import torch
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from pgmm.config import PPOConfig
+    from pgmm.nets import StackedPolicy
+    from pgmm.rollout import Rollout
+
+__all__ = [
+    "PPOBatch",
+    "PolicyLoss",
+    "RunningMoments",
+    "ScaledRewards",
+    "clip_grad_norm_per_policy_",
+    "clipped_policy_loss",
+    "gae",
+    "linear_lr",
+    "load_optimizer_policy_state",
+    "make_batch",
+    "make_optimizer",
+    "merge_moments_",
+    "merge_running_moments",
+    "normalise",
+    "optimizer_policy_state",
+    "ppo_loss",
+    "ppo_update",
+    "scalarise",
+    "scale_rewards",
+    "scale_rewards_",
+    "value_loss",
+]
+
+_RET_EPS = 1e-8  # added to the return variance before the square root, as baselines
+_ADV_EPS = 1e-8  # added to the advantage std, as CleanRL
+
+Array = Any  # numpy array or torch tensor: the moment and scalarisation helpers take either
+
+
+# ------------------------------------------------------------------------------ normalisers
+class RunningMoments(NamedTuple):
+    """Mean, (population) variance and sample count of a running statistic."""
+
+    mean: Array
+    var: Array
+    count: Array
+
+
+def merge_running_moments(
+    mean: Array,
+    var: Array,
+    count: Array,
+    batch_mean: Array,
+    batch_var: Array,
+    batch_count: Array,
+    /,
+) -> RunningMoments:
+    """Merge the moments of a new batch into running moments (Chan et al.'s parallel variance).
+
+    Parameters
+    ----------
+    mean, var : array [..., d]
+        Running mean and population variance.
+    count : array [...]
+        Running sample count (the moments' shape without the last axis).
+    batch_mean, batch_var : array [..., d]
+        Mean and population variance of the new batch.
+    batch_count : array [...]
+        Number of samples in the new batch.
+
+    Returns
+    -------
+    RunningMoments
+        The moments of the union of both sample sets. Works on numpy arrays (returns float64
+        arrays) and on torch tensors (returns tensors); the inputs are not modified.
+
+    Examples
+    --------
+    >>> m = merge_running_moments([1.0], [0.0], 1.0, [3.0], [1.0], 2.0)
+    >>> m.mean, m.var, float(m.count)
+    (array([2.33333333]), array([1.55555556]), 3.0)
+    """
+    if not isinstance(mean, torch.Tensor):
+        mean, var, count, batch_mean, batch_var, batch_count = (
+            np.asarray(a, dtype=np.float64)
+            for a in (mean, var, count, batch_mean, batch_var, batch_count)
+        )
+    total = count + batch_count
+    delta = batch_mean - mean
+    new_mean = mean + delta * (batch_count / total)[..., None]
+    m2 = (
+        var * count[..., None]
+        + batch_var * batch_count[..., None]
+        + delta * delta * (count * batch_count / total)[..., None]
+    )
+    return RunningMoments(new_mean, m2 / total[..., None], total)
+
+
+class ScaledRewards(NamedTuple):
+    """Result of :func:`scale_rewards`."""
+
+    rewards: np.ndarray
+    returns: np.ndarray
+    moments: RunningMoments
+
+
+def scale_rewards(
+    rewards: ArrayLike,
+    returns: ArrayLike,
+    dones: ArrayLike,
+    moments: RunningMoments,
+    /,
+    *,
+    gamma: float,
+    clip: float | None = 10.0,
+    update: bool = True,
+) -> ScaledRewards:
+    """Scale each objective's reward by the running std of its discounted return (one step).
+
+    The per-env discounted-return accumulator becomes ``returns·γ + rewards``; with ``update``
+    its values are merged into the running return moments of their group (the envs of one
+    policy); the rewards are divided by ``sqrt(var + 1e-8)`` of the (updated) moments and
+    clipped to ±``clip``; the accumulators of finished episodes are reset to 0. This is
+    baselines' ``VecNormalize`` return scaling, per objective, as PGMORL uses it.
+
+    Parameters
+    ----------
+    rewards, returns : array_like [..., E, m]
+        Raw rewards of this step and the discounted-return accumulators of E envs per group.
+    dones : array_like [..., E]
+        Whether the episode ended (terminated or truncated) at this step.
+    moments : RunningMoments
+        Running moments of the discounted return: mean, var ``[..., m]``, count ``[...]``.
+    gamma : float
+        Discount factor of the accumulators.
+    clip : float or None, default 10.0
+        Clip scaled rewards to ±this.
+    update : bool, default True
+        Merge this step's returns into the moments; if False the moments come back unchanged.
+
+    Returns
+    -------
+    ScaledRewards
+        ``rewards`` (scaled), ``returns`` (new accumulators) and ``moments`` (new moments).
+
+    Examples
+    --------
+    >>> m = RunningMoments(np.zeros(1), np.full(1, 4.0), np.asarray(1e8))
+    >>> out = scale_rewards([[2.0]], [[1.0]], [True], m, gamma=0.5)
+    >>> out.rewards, out.returns
+    (array([[1.]]), array([[0.]]))
+    """
+    rewards = np.asarray(rewards, dtype=np.float64)
+    returns = np.asarray(returns, dtype=np.float64)
+    dones = np.asarray(dones, dtype=bool)
+    if rewards.ndim < 2 or returns.shape != rewards.shape:
+        raise ValueError(
+            f"returns: expected the shape of rewards [..., E, m] {list(rewards.shape)}, "
+            f"got {list(returns.shape)}"
+        )
+    if dones.shape != rewards.shape[:-1]:
+        raise ValueError(
+            f"dones: expected shape {list(rewards.shape[:-1])}, got {list(dones.shape)}"
+        )
+    returns = returns.copy()
+    moments = RunningMoments(*(np.array(a, dtype=np.float64) for a in moments))
+    scaled = scale_rewards_(
+        rewards, returns, dones, *moments, gamma=gamma, clip=clip, update=update
+    )
+    return ScaledRewards(scaled, returns, moments)
+
+
+def scale_rewards_(
+    rewards: np.ndarray,
+    returns: np.ndarray,
+    dones: np.ndarray,
+    mean: np.ndarray,
+    var: np.ndarray,
+    count: np.ndarray,
+    /,
+    *,
+    gamma: float,
+    clip: float | None,
+    update: bool,
+) -> np.ndarray:
+    """:func:`scale_rewards` updating ``returns`` and the moments in place (no checks).
+
+    The per-step kernel of the rollout collector; returns the scaled rewards.
+    """
+    returns *= gamma
+    returns += rewards
+    if update:
+        merge_moments_(mean, var, count, returns)
+    scaled = rewards / np.sqrt(var + _RET_EPS)[..., None, :]
+    if clip is not None:
+        np.clip(scaled, -clip, clip, out=scaled)
+    returns[dones] = 0.0
+    return scaled
+
+
+def merge_moments_(
+    mean: np.ndarray, var: np.ndarray, count: np.ndarray, batch: np.ndarray, /
+) -> None:
+    """Merge samples ``batch [..., N, d]`` into float64 moments ``[..., d]``/``[...]``, in place.
+
+    The same update as :func:`merge_running_moments`, without its allocations and checks.
+    """
+    n = batch.shape[-2]
+    batch_mean = batch.mean(axis=-2)
+    centred = batch - batch_mean[..., None, :]
+    batch_var = np.square(centred).mean(axis=-2)
+    total = count + n
+    delta = batch_mean - mean
+    weight = (count * n / total)[..., None]
+    mean += delta * (n / total)[..., None]
+    var *= count[..., None]
+    var += batch_var * n + delta * delta * weight
+    var /= total[..., None]
+    count[...] = total
+
+
+# ------------------------------------------------------------------------- advantages
+def gae(
+    rewards: ArrayLike,
+    values: ArrayLike,
+    next_values: ArrayLike,
+    terminated: ArrayLike,
+    dones: ArrayLike,
+    /,
+    *,
+    gamma: float,
+    gae_lambda: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-objective generalised advantage estimation, GAE(γ, λ), time-major.
+
+    With δ_t = r_t + γ·(1 − terminated_t)·V(s_{t+1}) − V(s_t), the advantage is
+    A_t = δ_t + γλ·(1 − done_t)·A_{t+1} (A_T = 0), and the value target is A_t + V(s_t).
+    ``next_values[t]`` must be V of the observation that followed step t in the same episode:
+    for a truncated step, V of the episode's final observation, not of the reset one. A
+    termination cuts bootstrapping; any episode end (``dones``) cuts the λ-trace.
+
+    Parameters
+    ----------
+    rewards, values, next_values : array_like [T, ..., m]
+        Rewards, V(s_t) and V(s_{t+1}) per objective.
+    terminated, dones : array_like [T, ...]
+        Episode ended in a terminal state at step t; episode ended at step t for any reason.
+    gamma, gae_lambda : float
+        Discount factor and trace parameter, both in [0, 1].
+
+    Returns
+    -------
+    advantages, returns : ndarray [T, ..., m]
+        Float64 advantages and value targets.
+
+    Examples
+    --------
+    >>> adv, ret = gae([[[1.0]], [[1.0]]], [[[0.0]], [[0.0]]], [[[0.0]], [[0.0]]],
+    ...                [[False], [False]], [[False], [False]], gamma=0.5, gae_lambda=1.0)
+    >>> adv[:, 0, 0]
+    array([1.5, 1. ])
+    """
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"gamma: expected a value in [0, 1], got {gamma}")
+    if not 0.0 <= gae_lambda <= 1.0:
+        raise ValueError(f"gae_lambda: expected a value in [0, 1], got {gae_lambda}")
+    rewards = np.asarray(rewards, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    next_values = np.asarray(next_values, dtype=np.float64)
+    terminated = np.asarray(terminated, dtype=bool)
+    dones = np.asarray(dones, dtype=bool)
+    if rewards.ndim < 2:
+        raise ValueError(f"rewards: expected shape [T, ..., m], got {list(rewards.shape)}")
+    for name, array in (("values", values), ("next_values", next_values)):
+        if array.shape != rewards.shape:
+            raise ValueError(
+                f"{name}: expected the shape of rewards {list(rewards.shape)}, "
+                f"got {list(array.shape)}"
+            )
+    for name, array in (("terminated", terminated), ("dones", dones)):
+        if array.shape != rewards.shape[:-1]:
+            raise ValueError(
+                f"{name}: expected shape {list(rewards.shape[:-1])}, got {list(array.shape)}"
+            )
+    deltas = rewards + gamma * (~terminated)[..., None] * next_values - values
+    decay = gamma * gae_lambda * (~dones)[..., None]
+    advantages = np.empty_like(deltas)
+    last = np.zeros_like(deltas[0])
+    for t in range(len(deltas) - 1, -1, -1):
+        last = deltas[t] + decay[t] * last
+        advantages[t] = last
+    return advantages, advantages + values
+
+
+def scalarise(advantages: Array, preferences: Array, /) -> Array:
+    """Weighted-sum scalarisation ωᵀA over the last axis (shapes broadcast).
+
+    Takes and returns numpy arrays or torch tensors.
+
+    Examples
+    --------
+    >>> scalarise(np.array([[1.0, 2.0], [3.0, -1.0]]), np.array([0.25, 0.75]))
+    array([1.75, 0.  ])
+    """
+    if isinstance(advantages, torch.Tensor):
+        preferences = torch.as_tensor(preferences, dtype=advantages.dtype)
+        return (advantages * preferences).sum(-1)
+    return (np.asarray(advantages) * np.asarray(preferences)).sum(-1)
+
+
+def normalise(x: Array, /, *, eps: float = _ADV_EPS) -> Array:
+    """Standardise over the last axis: ``(x − mean) / (std + eps)``, std with Bessel's correction.
+
+    Takes and returns numpy arrays or torch tensors; the last axis needs at least 2 entries.
+
+    Examples
+    --------
+    >>> normalise(np.array([1.0, 2.0, 3.0]), eps=0.0)
+    array([-1.,  0.,  1.])
+    """
+    if isinstance(x, torch.Tensor):
+        std, mean = torch.std_mean(x, dim=-1, keepdim=True)
+        return (x - mean) / (std + eps)
+    x = np.asarray(x)
+    if not np.issubdtype(x.dtype, np.floating):
+        x = x.astype(np.float64)
+    centred = x - x.mean(axis=-1, keepdims=True)
+    std = np.sqrt(np.square(centred).sum(axis=-1, keepdims=True) / (x.shape[-1] - 1))
+    return centred / (std + eps)
+
+
+# -------------------------------------------------------------------------------- losses
+class PolicyLoss(NamedTuple):
+    """Per-policy results of :func:`clipped_policy_loss`, each reduced over the last axis."""
+
+    loss: torch.Tensor
+    clip_fraction: torch.Tensor
+    approx_kl: torch.Tensor
+
+
+def clipped_policy_loss(
+    log_prob: torch.Tensor,
+    old_log_prob: torch.Tensor,
+    advantages: torch.Tensor,
+    /,
+    *,
+    clip_coef: float,
+) -> PolicyLoss:
+    """PPO's clipped surrogate, negated for minimisation, per policy.
+
+    ``loss = mean(max(−δ·A, −clip(δ, 1 − ε, 1 + ε)·A))`` with δ = exp(log_prob − old_log_prob),
+    averaged over the last axis. Also returns the fraction of samples with |δ − 1| > ε and
+    the estimate mean((δ − 1) − log δ) of KL(old‖new), both without gradients.
+
+    Examples
+    --------
+    >>> import math
+    >>> lp = torch.tensor([[math.log(1.5), math.log(0.5)]])
+    >>> out = clipped_policy_loss(lp, torch.zeros(1, 2), torch.tensor([[1.0, 1.0]]),
+    ...                           clip_coef=0.2)
+    >>> out.loss, out.clip_fraction
+    (tensor([-0.8500]), tensor([1.]))
+    """
+    log_ratio = log_prob - old_log_prob
+    ratio = log_ratio.exp()
+    surrogate = torch.maximum(
+        -advantages * ratio, -advantages * ratio.clamp(1.0 - clip_coef, 1.0 + clip_coef)
+    )
+    with torch.no_grad():
+        clip_fraction = ((ratio - 1.0).abs() > clip_coef).to(ratio.dtype).mean(-1)
+        approx_kl = ((ratio - 1.0) - log_ratio).mean(-1)
+    return PolicyLoss(surrogate.mean(-1), clip_fraction, approx_kl)
+
+
+def value_loss(values: torch.Tensor, returns: torch.Tensor, /) -> torch.Tensor:
+    """``0.5 · mean((V − V̂)²)`` over samples and objectives (the last two axes), per policy.
+
+    Examples
+    --------
+    >>> value_loss(torch.tensor([[[1.0, 2.0]]]), torch.tensor([[[0.0, 0.0]]]))
+    tensor([1.2500])
+    """
+    return 0.5 * (values - returns).square().mean((-2, -1))
+
+
+# ------------------------------------------------------------------------------ optimiser
+def clip_grad_norm_per_policy_(grads: torch.Tensor, max_norm: float, /) -> torch.Tensor:
+    """Clip, in place, each row of ``grads [K, P]`` to L2 norm ``max_norm``; returns the norms.
+
+    The same rule as :func:`torch.nn.utils.clip_grad_norm_` applied to each policy alone.
+
+    Examples
+    --------
+    >>> g = torch.tensor([[3.0, 4.0], [0.3, 0.4]])
+    >>> clip_grad_norm_per_policy_(g, 1.0)
+    tensor([5.0000, 0.5000])
+    >>> g
+    tensor([[0.6000, 0.8000],
+            [0.3000, 0.4000]])
+    """
+    norms = torch.linalg.vector_norm(grads, dim=1)
+    grads.mul_((max_norm / (norms + 1e-6)).clamp_(max=1.0)[:, None])
+    return norms
+
+
+def make_optimizer(policy: StackedPolicy, config: PPOConfig) -> torch.optim.Adam:
+    """Adam over a stack's :attr:`~pgmm.nets.StackedPolicy.policy_parameters`.
+
+    One parameter per policy, so the step counts and moments are per policy: one fused Adam
+    step over the stack is K independent Adams. The step size is set by :func:`ppo_update`
+    (``config.learning_rate`` until then); eps is ``config.adam_eps``. Per-policy state can be
+    copied between optimisers with :func:`optimizer_policy_state` and
+    :func:`load_optimizer_policy_state`; ``state_dict()`` holds only tensors.
+    """
+    return torch.optim.Adam(
+        policy.policy_parameters, lr=config.learning_rate, eps=config.adam_eps, fused=True
+    )
+
+
+def optimizer_policy_state(optimizer: torch.optim.Optimizer, k: int) -> dict[str, torch.Tensor]:
+    """A copy of policy ``k``'s Adam state (empty before the first step)."""
+    param = optimizer.param_groups[0]["params"][k]
+    return {name: value.clone() for name, value in optimizer.state.get(param, {}).items()}
+
+
+def load_optimizer_policy_state(
+    optimizer: torch.optim.Optimizer, k: int, state: dict[str, torch.Tensor]
+) -> None:
+    """Give policy ``k`` of ``optimizer`` a state from :func:`optimizer_policy_state`."""
+    param = optimizer.param_groups[0]["params"][k]
+    if not state:
+        optimizer.state.pop(param, None)
+        return
+    for name in ("exp_avg", "exp_avg_sq"):
+        if state[name].shape != param.shape:
+            shape = list(state[name].shape)
+            raise ValueError(f"state[{name!r}]: expected shape {list(param.shape)}, got {shape}")
+    optimizer.state[param] = {name: value.clone() for name, value in state.items()}
+
+
+def linear_lr(config: PPOConfig, steps_done: int, total_steps: int) -> float:
+    """Step size after ``steps_done`` of ``total_steps`` env steps: linear decay to 0 if enabled.
+
+    Examples
+    --------
+    >>> from pgmm.config import PPOConfig
+    >>> linear_lr(PPOConfig(), 250, 1000)
+    0.000225
+    """
+    if not total_steps > 0:
+        raise ValueError(f"total_steps: expected a positive value, got {total_steps!r}")
+    if not config.lr_decay:
+        return config.learning_rate
+    return config.learning_rate * max(0.0, 1.0 - steps_done / total_steps)
+
+
+# ---------------------------------------------------------------------------------- batch
+@dataclass(frozen=True)
+class PPOBatch:
+    """Training samples of K policies, leading axes ``[K, S]`` (torch tensors).
+
+    Attributes
+    ----------
+    obs : Tensor [K, S, obs_dim]
+        Raw observations (the policy normalises them with its current moments).
+    actions : Tensor [K, S, act_dim]
+        Unclipped actions that were taken.
+    log_prob : Tensor [K, S]
+        Their log-probabilities under the behaviour policy (the "old" policy of the ratio).
+    advantages : Tensor [K, S]
+        Scalarised advantages, one per sample (so one batch may mix several preferences).
+    returns : Tensor [K, S, m]
+        Value targets, in scaled-reward units.
+    """
+
+    obs: torch.Tensor
+    actions: torch.Tensor
+    log_prob: torch.Tensor
+    advantages: torch.Tensor
+    returns: torch.Tensor
+
+    def __post_init__(self) -> None:
+        lead = tuple(self.log_prob.shape)
+        if len(lead) != 2:
+            raise ValueError(f"log_prob: expected shape [K, S], got {list(lead)}")
+        for f in fields(self):
+            value = getattr(self, f.name)
+            ndim = 2 if f.name in ("log_prob", "advantages") else 3
+            if value.ndim != ndim or tuple(value.shape[:2]) != lead:
+                raise ValueError(
+                    f"{f.name}: expected leading shape [K, S] = {list(lead)} and {ndim} axes, "
+                    f"got {list(value.shape)}"
+                )
+
+    @property
+    def num_policies(self) -> int:
+        """K."""
+        return self.log_prob.shape[0]
+
+    @property
+    def num_samples(self) -> int:
+        """S, samples per policy."""
+        return self.log_prob.shape[1]
+
+    def select(self, indices: list[int]) -> PPOBatch:
+        """The batches of the policies at ``indices`` (repeats allowed), as a new batch."""
+        idx = torch.as_tensor(indices, dtype=torch.int64)
+        return PPOBatch(*(getattr(self, f.name)[idx] for f in fields(self)))
+
+    def merge_policies(self) -> PPOBatch:
+        """All K policies' samples as one policy's batch ``[1, K·S]`` (e.g. a meta-update)."""
+        return PPOBatch(
+            *(
+                getattr(self, f.name).reshape(1, -1, *getattr(self, f.name).shape[2:])
+                for f in fields(self)
+            )
+        )
+
+
+def make_batch(
+    rollout: Rollout,
+    policy: StackedPolicy,
+    preferences: ArrayLike,
+    /,
+    *,
+    config: PPOConfig,
+    recompute_log_prob: bool = True,
+    recompute_values: bool = False,
+    unscale_advantages: bool = True,
+) -> PPOBatch:
+    """Per-objective GAE and preference-scalarised advantages for a rollout of K policies.
+
+    Parameters
+    ----------
+    rollout : Rollout
+        Data with leading axes ``[K, T, E]`` (see :class:`pgmm.rollout.Rollout`).
+    policy : StackedPolicy
+        The K policies to be updated.
+    preferences : array_like [K, m]
+        Preference ω of each policy.
+    config : PPOConfig
+        Uses ``gamma``, ``gae_lambda`` and ``scale_rewards``.
+    recompute_log_prob : bool, default True
+        Take the "old" log-probabilities from ``policy`` now (its observation moments updated
+        by the rollout) instead of those recorded while acting. This keeps the ratio at 1
+        before the first step, i.e. treats the normaliser's drift during the rollout as part of
+        the environment, like normalising wrappers do. It requires ``policy`` to be (a copy
+        of) the policy that collected the rollout; pass False for data of another policy.
+    recompute_values : bool, default False
+        Compute V(s_t) and V(s_{t+1}) (V(final obs) at truncations) with ``policy``'s critics
+        now, instead of using the behaviour critic's values recorded in the rollout (the
+        usual PPO choice).
+    unscale_advantages : bool, default True
+        Multiply each objective's advantage by its return scale ``sqrt(ret_var + 1e-8)``
+        before scalarising, so that ω weighs raw objective units (PGMORL). No effect when
+        ``config.scale_rewards`` is False.
+
+    Returns
+    -------
+    PPOBatch
+        ``S = T·E`` samples per policy, in (t, e) order.
+    """
+    k, t_len, e = rollout.log_prob.shape
+    if policy.num_policies != k:
+        raise ValueError(
+            f"policy: expected {k} policies to match the rollout, got {policy.num_policies}"
+        )
+    m = policy.reward_dim
+    prefs = np.asarray(preferences, dtype=np.float64)
+    if prefs.shape != (k, m):
+        raise ValueError(f"preferences: expected shape [{k}, {m}], got {list(prefs.shape)}")
+    if not np.all(np.isfinite(prefs)):
+        raise ValueError("preferences: expected finite values")
+    s = t_len * e
+    obs = torch.from_numpy(rollout.obs).reshape(k, s, -1)
+    actions = torch.from_numpy(rollout.actions).reshape(k, s, -1)
+    log_prob = torch.from_numpy(rollout.log_prob).reshape(k, s)
+    values, next_values = rollout.values, rollout.next_values
+    if recompute_log_prob or recompute_values:
+        with torch.no_grad():
+            new_log_prob, _, new_values = policy.evaluate_actions(obs, actions)
+        if recompute_log_prob:
+            log_prob = new_log_prob
+        if recompute_values:
+            values = new_values.numpy().reshape(k, t_len, e, m)
+            final = policy.values(rollout.final_obs.reshape(k, s, -1)).numpy()
+            next_values = np.concatenate(
+                [values[:, 1:], policy.values(rollout.last_obs).numpy()[:, None]], axis=1
+            )
+            next_values = np.where(
+                rollout.truncated[..., None], final.reshape(k, t_len, e, m), next_values
+            )
+    adv, returns = gae(
+        np.moveaxis(rollout.rewards, 1, 0),
+        np.moveaxis(values, 1, 0),
+        np.moveaxis(next_values, 1, 0),
+        np.moveaxis(rollout.terminated, 1, 0),
+        np.moveaxis(rollout.dones, 1, 0),
+        gamma=config.gamma,
+        gae_lambda=config.gae_lambda,
+    )
+    adv, returns = np.moveaxis(adv, 0, 1), np.moveaxis(returns, 0, 1)
+    weights = prefs
+    if unscale_advantages and config.scale_rewards:
+        weights = prefs * np.sqrt(policy.ret_var.numpy() + _RET_EPS)
+    scalar_adv = scalarise(adv, weights[:, None, None, :])
+    return PPOBatch(
+        obs=obs,
+        actions=actions,
+        log_prob=log_prob.to(torch.float32),
+        advantages=torch.from_numpy(scalar_adv.reshape(k, s).astype(np.float32)),
+        returns=torch.from_numpy(returns.reshape(k, s, m).astype(np.float32)),
+    )
+
+
+# --------------------------------------------------------------------------------- update
+def ppo_loss(
+    policy: StackedPolicy,
+    x: torch.Tensor,
+    actions: torch.Tensor,
+    old_log_prob: torch.Tensor,
+    advantages: torch.Tensor,
+    returns: torch.Tensor,
+    /,
+    *,
+    config: PPOConfig,
+) -> torch.Tensor:
+    """The loss each policy minimises on a minibatch, ``[K]``, differentiable (autograd).
+
+    ``clipped_policy_loss + value_coef · value_loss − entropy_coef · entropy`` on normalised
+    observations ``x [K, B, obs_dim]``, with the advantages normalised per policy if
+    ``config.normalize_advantages``. :func:`ppo_update` descends exactly this loss, with a
+    hand-written gradient; this autograd version is its reference.
+    """
+    log_prob, entropy, values = policy.evaluate_normalized(x, actions)
+    if config.normalize_advantages:
+        advantages = normalise(advantages)
+    pg = clipped_policy_loss(log_prob, old_log_prob, advantages, clip_coef=config.clip_coef)
+    loss = pg.loss + config.value_coef * value_loss(values, returns)
+    return loss - config.entropy_coef * entropy.mean(-1)
+
+
+_STATS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
+_LOG_SQRT_2PI = 0.5 * float(np.log(2.0 * np.pi))
+
+
+def ppo_update(
+    policy: StackedPolicy,
+    optimizer: torch.optim.Optimizer,
+    batch: PPOBatch,
+    /,
+    *,
+    config: PPOConfig,
+    learning_rate: float,
+    generator: torch.Generator | None = None,
+) -> dict[str, np.ndarray]:
+    """One PPO update of all K policies: ``update_epochs`` × ``num_minibatches`` steps.
+
+    Each epoch every policy shuffles its own S samples (with ``generator``) and splits them
+    into ``num_minibatches`` minibatches of ``S // num_minibatches`` (a remainder sits out that
+    epoch). A step descends :func:`ppo_loss` of every policy on its minibatch: one batched
+    forward and backward for all K (:meth:`~pgmm.nets.StackedPolicy.train_forward`, with the
+    loss gradient written out by hand), per-policy gradient-norm clipping to
+    ``max_grad_norm``, then one Adam step at ``learning_rate``. Observations are normalised
+    once, with the moments the policies have now (the update does not change them).
+
+    Returns
+    -------
+    dict of str to ndarray [K]
+        Means over all steps of ``policy_loss``, ``value_loss``, ``entropy``, ``approx_kl``
+        and ``clip_fraction``, per policy.
+    """
+    k, s = batch.num_policies, batch.num_samples
+    if policy.num_policies != k:
+        raise ValueError(f"batch: expected {policy.num_policies} policies, got {k}")
+    if optimizer.param_groups[0]["params"][0] is not policy.policy_parameters[0]:
+        raise ValueError("optimizer: expected an optimiser made by make_optimizer for this stack")
+    size = s // config.num_minibatches
+    if size < (2 if config.normalize_advantages else 1):
+        raise ValueError(
+            f"batch: {s} samples per policy are too few for {config.num_minibatches} minibatches"
+        )
+    with torch.no_grad():
+        x_all = policy.normalize_observations(batch.obs).numpy()
+    data = [x_all] + [
+        np.asarray(t.detach().numpy(), dtype=np.float32)
+        for t in (batch.actions, batch.log_prob, batch.advantages, batch.returns)
+    ]
+    for group in optimizer.param_groups:
+        group["lr"] = learning_rate
+    log_std = policy.log_std.detach().numpy()  # a live view: follows the Adam steps
+    rows = np.arange(k)[:, None]
+    stats = np.zeros((len(_STATS), k))
+    for _ in range(config.update_epochs):
+        order = torch.rand(k, s, generator=generator).argsort(dim=1).numpy()
+        x_e, act_e, old_e, adv_e, ret_e = (d[rows, order] for d in data)
+        for start in range(0, size * config.num_minibatches, size):
+            mb = slice(start, start + size)
+            mean, values, cache = policy.train_forward(x_e[:, mb])
+            adv = adv_e[:, mb]
+            if config.normalize_advantages:
+                adv = normalise(adv)
+            grad_mean, grad_log_std, grad_values, step_stats = _loss_gradients(
+                mean, log_std, values, act_e[:, mb], old_e[:, mb], adv, ret_e[:, mb], config
+            )
+            grads = policy.train_backward(cache, grad_mean, grad_log_std, grad_values)
+            clip_grad_norm_per_policy_(grads, config.max_grad_norm)
+            optimizer.step()
+            stats += step_stats
+    stats /= config.update_epochs * config.num_minibatches
+    return {name: stats[i] for i, name in enumerate(_STATS)}
+
+
+def _loss_gradients(
+    mean: np.ndarray,
+    log_std: np.ndarray,
+    values: np.ndarray,
+    actions: np.ndarray,
+    old_log_prob: np.ndarray,
+    advantages: np.ndarray,
+    returns: np.ndarray,
+    config: PPOConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    # Gradients of ppo_loss (summed over policies) w.r.t. the action means [K, B, a], the
+    # log-stds [K, a] and the values [K, B, m], plus the step's statistics [5, K].
+    b, a = actions.shape[1], actions.shape[2]
+    inv_std = np.exp(-log_std)[:, None, :]
+    z = (actions - mean) * inv_std  # log π = −½‖z‖² − Σ log σ − a·log √(2π)
+    z2 = z * z
+    log_norm = log_std.sum(-1) + a * _LOG_SQRT_2PI
+    log_ratio = -0.5 * z2.sum(-1) - log_norm[:, None] - old_log_prob
+    ratio = np.exp(log_ratio)
+    unclipped = -advantages * ratio
+    clipped = -advantages * np.clip(ratio, 1.0 - config.clip_coef, 1.0 + config.clip_coef)
+    # d/d log π of mean(max(unclipped, clipped)): the unclipped term's −A·δ where it is the max
+    grad_log_prob = np.where(unclipped >= clipped, unclipped, 0.0) / b
+    grad_mean = (grad_log_prob[..., None] * inv_std) * z  # ∂ log π / ∂μ = z / σ
+    grad_log_std = (grad_log_prob[..., None] * (z2 - 1.0)).sum(1) - config.entropy_coef
+    error = values - returns
+    grad_values = error * (config.value_coef / error[0].size)
+    stats = np.stack(
+        [
+            np.maximum(unclipped, clipped).mean(-1),
+            0.5 * (error * error).mean((1, 2)),
+            log_norm + a * 0.5,  # entropy of the Gaussian
+            ((ratio - 1.0) - log_ratio).mean(-1),
+            (np.abs(ratio - 1.0) > config.clip_coef).mean(-1),
+        ]
+    )
+    return grad_mean, grad_log_std, grad_values, stats

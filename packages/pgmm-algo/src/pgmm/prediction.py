@@ -1,0 +1,733 @@
+"""The improvement prediction model Δ of PG-Meta-MORL (Section IV.C) and its data buffer R.
+
+For every objective ``i`` the expected improvement of a policy adapted from the meta-policy with
+preference ``ω`` is modelled by the monotonic hyperbolic function of the paper::
+
+    Δ_i(ω_i) = d · (e^{a(ω_i − b)} − 1) / (e^{a(ω_i − b)} + 1) + c = d · tanh(a(ω_i − b) / 2) + c
+
+and the predicted objective vector of the task is ``F(π_θ) + Δ(ω)``. The four parameters are
+fitted per objective on the RL data buffer R of tuples ``(ω, F(π_θ), F(π_θi))`` with
+``scipy.optimize.least_squares`` (bounded, robust loss), with ``x = ω_i`` and
+``y = F_i(π_θi) − F_i(π_θ)``.
+
+Choices where the paper is silent (each is a keyword option):
+
+* **Scaling.** Improvements are measured in raw return units (hundreds to thousands). Before the
+  fit they are centred on their median and divided by a spread ``s`` (the interquartile range,
+  robust to outliers, falling back to the full range, then to 1), so that the bounds, the
+  initial guesses and the robust-loss threshold are dimensionless. The fitted ``c`` and ``d`` are
+  converted back, so every parameter and prediction is in raw units.
+  ``fit_hyperbolic(y_scale=...)`` and ``ImprovementModel(scale=...)`` replace the data-driven
+  ``s`` by a fixed scale.
+* **Bounds** (as in PGMORL's reference code, but relative to the data): ``a ∈ [0.1, 20]``
+  (increasing, from nearly linear to a step of width ~0.2 on the simplex); ``b`` within one unit
+  of the observed ``ω`` range; ``d ∈ [0, max(range(y), s)]`` (monotone non-decreasing, so more
+  weight never predicts less improvement, and the whole swing ``2d`` is at most twice the observed
+  range); ``c`` within ``d_max`` of the observed range of ``y``.
+* **Loss.** ``soft_l1`` with ``f_scale = 0.1 · s``: residuals beyond a tenth of the data's spread
+  count linearly, so a few failed adaptations do not bend the curve. PGMORL uses ``soft_l1`` with
+  ``f_scale = 20`` in raw units.
+* **Initial guess** (one start, from the data): ``b`` at the median of ``ω``, ``a = 5``, ``c`` the
+  straight-line fit at ``b``, ``d`` half the range of ``y`` if the line rises (a tenth of it
+  otherwise). In trials on noisy data with outliers, nine starts (``a`` in {1.5, 5, 15} by ``b``
+  at the quartiles) lowered the cost by more than 1 % in 1 fit of 200, for nine times the time.
+* **Degenerate data.** Four parameters need at least four distinct values of ``ω_i``. With two or
+  three, only ``c`` and ``d`` are fitted and the shape is fixed (``b`` at the middle of the
+  observed ``ω``, ``a = 2 / span``: a gentle curve through the data that saturates, rather than
+  extrapolating linearly without bound); with one, the model is the constant robust-mean
+  improvement (``d = 0``). The kind of model used is reported in :attr:`HyperbolicFit.kind`.
+* **Recency.** The meta-policy changes every iteration, so old tuples describe an older policy:
+  :class:`ImprovementModel` fits only the tuples of the most recent ``window`` iterations
+  (default 3), reaching further back only until the data cover ``min_preferences`` distinct
+  preferences.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+
+__all__ = [
+    "HyperbolicFit",
+    "ImprovementModel",
+    "TaskBuffer",
+    "fit_hyperbolic",
+    "hyperbolic",
+]
+
+Loss = Literal["linear", "soft_l1", "huber", "cauchy", "arctan"]
+_LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
+_A_BOUNDS = (0.1, 20.0)
+_A_START = 5.0
+_DISTINCT_TOL = 1e-6
+_RELATIVE_F_SCALE = 0.1
+
+
+def hyperbolic(w: ArrayLike, a: float, b: float, c: float, d: float) -> NDArray[np.float64]:
+    """Evaluate the hyperbolic improvement model ``d·(e^{a(w−b)} − 1)/(e^{a(w−b)} + 1) + c``.
+
+    Computed as ``d·tanh(a(w − b)/2) + c``, which is the same function without overflow for
+    large ``|a(w − b)|``.
+
+    Parameters
+    ----------
+    w : array_like
+        Preference weights of one objective, any shape.
+    a, b, c, d : float
+        Steepness, inflection point, offset (the value at ``w = b``) and half-amplitude.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``Δ(w)`` with the shape of ``w``.
+
+    Examples
+    --------
+    >>> from pgmm.prediction import hyperbolic
+    >>> hyperbolic([0.0, 0.5, 1.0], a=2.0, b=0.5, c=1.0, d=3.0).round(4)
+    array([-0.3864,  1.    ,  2.3864])
+    >>> float(hyperbolic(1.0, a=1e4, b=0.0, c=0.0, d=1.0))  # no overflow
+    1.0
+    """
+    w = np.asarray(w, dtype=np.float64)
+    return d * np.tanh(0.5 * a * (w - b)) + c
+
+
+@dataclass(frozen=True)
+class HyperbolicFit:
+    """Fitted parameters of one objective's improvement model, in raw units.
+
+    Attributes
+    ----------
+    a, b, c, d : float
+        Parameters of :func:`hyperbolic`.
+    cost : float
+        Final value of the robust cost ``0.5 Σ ρ(r²)`` in raw units (scipy's definition).
+    success : bool
+        Whether the optimiser reported convergence (always true for the constant model).
+    kind : {"hyperbolic", "fixed_shape", "constant"}
+        Which model was fitted: all four parameters, only ``c`` and ``d`` (two or three distinct
+        preference values), or only ``c`` (one preference value).
+    n_points : int
+        Number of data points used.
+    """
+
+    a: float
+    b: float
+    c: float
+    d: float
+    cost: float
+    success: bool
+    kind: str = "hyperbolic"
+    n_points: int = 0
+
+    def __call__(self, w: ArrayLike) -> NDArray[np.float64]:
+        """Predicted improvement at preference weights ``w`` (see :func:`hyperbolic`)."""
+        return hyperbolic(w, self.a, self.b, self.c, self.d)
+
+
+def fit_hyperbolic(
+    w: ArrayLike,
+    delta: ArrayLike,
+    /,
+    *,
+    bounds: tuple[Sequence[float], Sequence[float]] | None = None,
+    loss: Loss = "soft_l1",
+    f_scale: float | None = None,
+    y_scale: float | None = None,
+    sample_weight: ArrayLike | None = None,
+) -> HyperbolicFit:
+    """Fit ``Δ(w) = d·tanh(a(w − b)/2) + c`` to observed improvements with a robust loss.
+
+    Parameters
+    ----------
+    w : array_like, shape (N,)
+        Preference weight of the objective for each observation (``ω_i``).
+    delta : array_like, shape (N,)
+        Observed improvement of the objective (``F_i(π') − F_i(π)``), raw units.
+    bounds : pair of sequences of 4 floats, optional
+        ``((a_lo, b_lo, c_lo, d_lo), (a_hi, b_hi, c_hi, d_hi))`` in raw units, replacing the
+        data-driven bounds described in the module docstring. Used by the four-parameter fit;
+        the fallbacks fix ``a`` and ``b`` but respect the ``c`` and ``d`` bounds.
+    loss : {"soft_l1", "huber", "cauchy", "arctan", "linear"}, default "soft_l1"
+        Robust loss of ``scipy.optimize.least_squares``; ``"linear"`` is ordinary least squares.
+    f_scale : float, optional
+        Residual size (raw units) beyond which the robust loss stops being quadratic. Default:
+        ``0.1 · s`` where ``s`` is the data spread (``y_scale``).
+    y_scale : float, optional
+        Spread ``s`` the improvements are divided by during the fit. Default: the interquartile
+        range of ``delta`` (then its range, then 1 if all values are equal).
+    sample_weight : array_like, shape (N,), optional
+        Non-negative weight of each observation (multiplies its squared residual).
+
+    Returns
+    -------
+    HyperbolicFit
+        Parameters in raw units, the final cost, the convergence flag and the kind of model
+        (``"constant"`` for one distinct ``w``, ``"fixed_shape"`` for two or three).
+
+    Raises
+    ------
+    ValueError
+        If ``w`` and ``delta`` are not finite 1-D arrays of the same non-zero length, or an option
+        is out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pgmm.prediction import fit_hyperbolic, hyperbolic
+    >>> w = np.linspace(0.0, 1.0, 21)
+    >>> fit = fit_hyperbolic(w, hyperbolic(w, a=8.0, b=0.4, c=50.0, d=100.0))
+    >>> fit.kind, round(fit.a, 3), round(fit.b, 3), round(fit.c, 2), round(fit.d, 2)
+    ('hyperbolic', 8.0, 0.4, 50.0, 100.0)
+    >>> fit_hyperbolic([0.5, 0.5, 0.5], [1.0, 2.0, 3.0]).kind  # one preference: constant
+    'constant'
+    """
+    x = _finite_vector(w, "w")
+    y = _finite_vector(delta, "delta")
+    if x.shape != y.shape:
+        raise ValueError(f"delta: expected shape {x.shape} like w, got {y.shape}")
+    if x.size == 0:
+        raise ValueError("w: expected at least one observation, got 0")
+    if loss not in _LOSSES:
+        raise ValueError(f"loss: expected one of {_LOSSES}, got {loss!r}")
+    if sample_weight is None:
+        sqrt_weight = np.ones_like(x)
+    else:
+        weight = _finite_vector(sample_weight, "sample_weight")
+        if weight.shape != x.shape or (weight < 0).any() or not weight.any():
+            raise ValueError(
+                f"sample_weight: expected {x.size} non-negative weights, not all zero, "
+                f"got shape {weight.shape}"
+            )
+        sqrt_weight = np.sqrt(weight)
+
+    centre = float(np.median(y))
+    spread = _spread(y) if y_scale is None else _positive(y_scale, "y_scale")
+    yn = (y - centre) / spread
+    fn_scale = _RELATIVE_F_SCALE if f_scale is None else _positive(f_scale, "f_scale") / spread
+    lower, upper = _normalised_bounds(x, yn, bounds, centre, spread)
+
+    distinct = np.unique(np.round(x / _DISTINCT_TOL)).size
+    if distinct >= 4:
+        kind = "hyperbolic"
+        free = (True, True, True, True)
+        start = _initial_guess(x, yn)
+    else:
+        lo_x, hi_x = float(x.min()), float(x.max())
+        b_fixed = 0.5 * (lo_x + hi_x)
+        a_fixed = float(np.clip(2.0 / max(hi_x - lo_x, 1e-3), *_A_BOUNDS))
+        if distinct > 1:
+            kind, free = "fixed_shape", (False, False, True, True)
+            d_start = 0.5 * (lower[3] + upper[3]) if lower[3] > 0 else 0.1 * upper[3]
+        else:
+            kind, free = "constant", (False, False, True, False)
+            d_start = 0.0
+        start = np.array([a_fixed, b_fixed, float(np.median(yn)), d_start])
+
+    (a, b, cn, dn), cost, success = _least_squares(
+        x, yn, sqrt_weight, start, free, lower, upper, loss, fn_scale
+    )
+    return HyperbolicFit(
+        a=float(a),
+        b=float(b),
+        c=float(cn * spread + centre),
+        d=float(dn * spread),
+        cost=float(cost * spread**2),
+        success=bool(success),
+        kind=kind,
+        n_points=int(x.size),
+    )
+
+
+def _least_squares(
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    sqrt_weight: NDArray[np.float64],
+    start: NDArray[np.float64],
+    free: tuple[bool, ...],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    loss: str,
+    f_scale: float,
+) -> tuple[NDArray[np.float64], float, bool]:
+    """Minimise the robust cost over the free parameters (normalised units)."""
+    mask = np.array(free)
+    fixed = start.copy()
+
+    def full(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        params = fixed.copy()
+        params[mask] = p
+        return params
+
+    def residuals(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        a, b, c, d = full(p)
+        return sqrt_weight * (d * np.tanh(0.5 * a * (x - b)) + c - y)
+
+    def jacobian(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        a, b, _, d = full(p)
+        t = np.tanh(0.5 * a * (x - b))
+        slope = 0.5 * d * (1.0 - t * t)
+        columns = (slope * (x - b), -slope * a, np.ones_like(x), t)
+        return sqrt_weight[:, None] * np.stack(columns, axis=1)[:, mask]
+
+    p0 = np.clip(start[mask], lower[mask], upper[mask])
+    result = least_squares(
+        residuals,
+        p0,
+        jac=jacobian,
+        bounds=(lower[mask], upper[mask]),
+        loss=loss,
+        f_scale=f_scale,
+        x_scale="jac",
+    )
+    return full(result.x), float(result.cost), bool(result.success)
+
+
+def _spread(y: NDArray[np.float64]) -> float:
+    for spread in (np.subtract(*np.percentile(y, [75, 25])), np.ptp(y)):
+        if spread > 1e-12 * max(1.0, float(np.abs(y).max())):
+            return float(spread)
+    return 1.0
+
+
+def _normalised_bounds(
+    x: NDArray[np.float64],
+    yn: NDArray[np.float64],
+    bounds: tuple[Sequence[float], Sequence[float]] | None,
+    centre: float,
+    spread: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    if bounds is None:
+        d_max = max(float(np.ptp(yn)), 1.0)
+        lower = np.array([_A_BOUNDS[0], x.min() - 1.0, yn.min() - d_max, 0.0])
+        upper = np.array([_A_BOUNDS[1], x.max() + 1.0, yn.max() + d_max, d_max])
+        return lower, upper
+    try:
+        lower, upper = (np.asarray(bound, dtype=np.float64) for bound in bounds)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"bounds: expected a pair of 4-sequences of floats ({error})") from None
+    if lower.shape != (4,) or upper.shape != (4,) or not (lower < upper).all():
+        raise ValueError(
+            "bounds: expected ((a_lo, b_lo, c_lo, d_lo), (a_hi, b_hi, c_hi, d_hi)) with every "
+            f"lower bound below its upper bound, got {bounds!r}"
+        )
+    # c and d are converted to the normalised units of the fit.
+    lower, upper = lower.copy(), upper.copy()
+    lower[2], upper[2] = (lower[2] - centre) / spread, (upper[2] - centre) / spread
+    lower[3], upper[3] = lower[3] / spread, upper[3] / spread
+    return lower, upper
+
+
+def _initial_guess(x: NDArray[np.float64], yn: NDArray[np.float64]) -> NDArray[np.float64]:
+    slope, intercept = np.polyfit(x, yn, 1)
+    half_range = 0.5 * float(np.ptp(yn))
+    b0 = float(np.median(x))
+    return np.array(
+        [_A_START, b0, slope * b0 + intercept, half_range if slope > 0 else 0.1 * half_range]
+    )
+
+
+class TaskBuffer:
+    """The RL data buffer R: one ``(ω, F(π_θ), F(π_θi), iteration)`` tuple per adapted policy.
+
+    Parameters
+    ----------
+    reward_dim : int
+        Number of objectives ``m`` (at least 2).
+
+    Examples
+    --------
+    >>> from pgmm.prediction import TaskBuffer
+    >>> buffer = TaskBuffer(2)
+    >>> buffer.append([0.2, 0.8], [10.0, 20.0], [12.0, 29.0], iteration=0)
+    >>> buffer.extend([[0.5, 0.5], [0.9, 0.1]], [10.0, 20.0], [[15, 25], [19, 21]], iteration=0)
+    >>> len(buffer), buffer.improvements.tolist()
+    (3, [[2.0, 9.0], [5.0, 5.0], [9.0, 1.0]])
+    >>> TaskBuffer.from_json_dict(buffer.to_json_dict()).preferences.shape
+    (3, 2)
+    """
+
+    def __init__(self, reward_dim: int) -> None:
+        self._m = _reward_dim(reward_dim)
+        self._size = 0
+        self._preferences = np.empty((0, self._m))
+        self._base = np.empty((0, self._m))
+        self._adapted = np.empty((0, self._m))
+        self._iterations = np.empty(0, dtype=np.int64)
+
+    @property
+    def reward_dim(self) -> int:
+        """Number of objectives ``m``."""
+        return self._m
+
+    def __len__(self) -> int:
+        return self._size
+
+    def __repr__(self) -> str:
+        return f"TaskBuffer(reward_dim={self._m}, len={self._size})"
+
+    def append(
+        self,
+        preference: ArrayLike,
+        base_objectives: ArrayLike,
+        adapted_objectives: ArrayLike,
+        iteration: int,
+    ) -> None:
+        """Store one tuple ``(ω, F(π_θ), F(π_θi))`` found at training iteration ``iteration``."""
+        self.extend([preference], base_objectives, [adapted_objectives], iteration=iteration)
+
+    def extend(
+        self,
+        preferences: ArrayLike,
+        base_objectives: ArrayLike,
+        adapted_objectives: ArrayLike,
+        iteration: int | ArrayLike,
+    ) -> None:
+        """Store ``k`` tuples at once.
+
+        Parameters
+        ----------
+        preferences : array_like, shape (k, m)
+            Preferences ``ω`` on the simplex (non-negative, summing to 1).
+        base_objectives : array_like, shape (m,) or (k, m)
+            ``F(π_θ)`` of the policy the adaptations started from (broadcast if one vector).
+        adapted_objectives : array_like, shape (k, m)
+            ``F(π_θi)`` of the adapted policies.
+        iteration : int or array_like of k ints
+            Training iteration (non-negative) of these tuples, one for all or one each.
+        """
+        prefs = _preference_matrix(preferences, "preferences", self._m)
+        k = prefs.shape[0]
+        adapted = _finite_matrix(adapted_objectives, "adapted_objectives", self._m, rows=k)
+        base = np.asarray(base_objectives, dtype=np.float64)
+        if base.ndim == 1:
+            base = np.broadcast_to(_finite_vector(base, "base_objectives", self._m), (k, self._m))
+        base = _finite_matrix(base, "base_objectives", self._m, rows=k)
+        iterations = _iterations(iteration, k)
+        self._reserve(self._size + k)
+        rows = slice(self._size, self._size + k)
+        self._preferences[rows] = prefs
+        self._base[rows] = base
+        self._adapted[rows] = adapted
+        self._iterations[rows] = iterations
+        self._size += k
+
+    def _reserve(self, size: int) -> None:
+        capacity = self._iterations.shape[0]
+        if size <= capacity:
+            return
+        capacity = max(size, 2 * capacity, 64)
+        for name in ("_preferences", "_base", "_adapted", "_iterations"):
+            old = getattr(self, name)
+            new = np.empty((capacity, *old.shape[1:]), dtype=old.dtype)
+            new[: self._size] = old[: self._size]
+            setattr(self, name, new)
+
+    def _view(self, array: NDArray[Any]) -> NDArray[Any]:
+        view = array[: self._size]
+        view.flags.writeable = False
+        return view
+
+    @property
+    def preferences(self) -> NDArray[np.float64]:
+        """Read-only ``[N, m]`` view of the preferences ``ω``."""
+        return self._view(self._preferences)
+
+    @property
+    def base_objectives(self) -> NDArray[np.float64]:
+        """Read-only ``[N, m]`` view of ``F(π_θ)``."""
+        return self._view(self._base)
+
+    @property
+    def adapted_objectives(self) -> NDArray[np.float64]:
+        """Read-only ``[N, m]`` view of ``F(π_θi)``."""
+        return self._view(self._adapted)
+
+    @property
+    def iterations(self) -> NDArray[np.int64]:
+        """Read-only ``[N]`` view of the iteration of each tuple."""
+        return self._view(self._iterations)
+
+    @property
+    def improvements(self) -> NDArray[np.float64]:
+        """``F(π_θi) − F(π_θ)``, shape ``[N, m]`` (a new array)."""
+        return self._adapted[: self._size] - self._base[: self._size]
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable dict of the whole buffer (floats round-trip exactly)."""
+        return {
+            "format": "pgmm.TaskBuffer",
+            "version": 1,
+            "reward_dim": self._m,
+            "preferences": self.preferences.tolist(),
+            "base_objectives": self.base_objectives.tolist(),
+            "adapted_objectives": self.adapted_objectives.tolist(),
+            "iterations": self.iterations.tolist(),
+        }
+
+    @classmethod
+    def from_json_dict(cls, data: dict[str, Any]) -> TaskBuffer:
+        """Rebuild a buffer from :meth:`to_json_dict` output; ValueError if it is malformed."""
+        if not isinstance(data, dict) or data.get("format") != "pgmm.TaskBuffer":
+            raise ValueError("data: expected a dict written by TaskBuffer.to_json_dict")
+        if data.get("version") != 1:
+            raise ValueError(f"data: expected version 1, got {data.get('version')!r}")
+        try:
+            buffer = cls(data["reward_dim"])
+            columns = [
+                data[key] for key in ("preferences", "base_objectives", "adapted_objectives")
+            ]
+            iterations = data["iterations"]
+        except KeyError as error:
+            raise ValueError(f"data: missing key {error}") from None
+        if len(iterations):
+            buffer.extend(*columns, iteration=iterations)
+        return buffer
+
+
+class ImprovementModel:
+    """Per-objective hyperbolic prediction model Δ fitted on a :class:`TaskBuffer`.
+
+    Parameters
+    ----------
+    reward_dim : int, optional
+        Number of objectives ``m``; by default taken from the first buffer fitted.
+    window : int or None, default 3
+        Fit only the tuples of the ``window`` most recent iterations present in the buffer
+        (``None``: all tuples). The window reaches further back, one iteration at a time, while
+        the selected tuples cover fewer than ``min_preferences`` distinct preferences.
+    min_preferences : int, default 4
+        Distinct preferences wanted in the window (four identify the four parameters).
+    loss : {"soft_l1", "huber", "cauchy", "arctan", "linear"}, default "soft_l1"
+        Robust loss passed to :func:`fit_hyperbolic`.
+    f_scale : float or array_like of shape (m,), optional
+        Robust-loss threshold in raw units, per objective. Default: a tenth of the spread.
+    scale : array_like of shape (m,), optional
+        Fixed per-objective scale the improvements are divided by during the fit (e.g. a
+        running std of the returns), instead of each fit's own data spread. Predictions are
+        always in raw units.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pgmm.prediction import ImprovementModel, TaskBuffer, hyperbolic
+    >>> buffer = TaskBuffer(2)
+    >>> w0 = np.linspace(0.0, 1.0, 11)
+    >>> prefs = np.stack([w0, 1.0 - w0], axis=1)
+    >>> gains = np.stack([hyperbolic(w0, 6, 0.5, 40, 50), hyperbolic(1 - w0, 6, 0.5, 10, 20)], 1)
+    >>> buffer.extend(prefs, [100.0, 100.0], 100.0 + gains, iteration=0)
+    >>> model = ImprovementModel(2).fit(buffer)
+    >>> model.predict([200.0, 100.0], [[1.0, 0.0], [0.5, 0.5]]).round(1)
+    array([[285.3,  91.9],
+           [240. , 110. ]])
+    """
+
+    def __init__(
+        self,
+        reward_dim: int | None = None,
+        *,
+        window: int | None = 3,
+        min_preferences: int = 4,
+        loss: Loss = "soft_l1",
+        f_scale: float | ArrayLike | None = None,
+        scale: ArrayLike | None = None,
+    ) -> None:
+        self._m = None if reward_dim is None else _reward_dim(reward_dim)
+        if window is not None:
+            window = _non_negative_int(window, "window")
+            if window == 0:
+                raise ValueError("window: expected a positive number of iterations or None, got 0")
+        self.window = window
+        self.min_preferences = _non_negative_int(min_preferences, "min_preferences")
+        if loss not in _LOSSES:
+            raise ValueError(f"loss: expected one of {_LOSSES}, got {loss!r}")
+        self.loss = loss
+        for value, name in ((f_scale, "f_scale"), (scale, "scale")):  # fail early
+            _per_objective(value, name, self._m or max(np.size(value), 1))
+        self._f_scale, self._scale = f_scale, scale
+        self._fits: tuple[HyperbolicFit, ...] | None = None
+        self._iterations: tuple[int, ...] = ()
+
+    @property
+    def reward_dim(self) -> int | None:
+        """Number of objectives ``m`` (None until given or learnt from the first fitted buffer)."""
+        return self._m
+
+    @property
+    def is_fitted(self) -> bool:
+        """Whether :meth:`fit` has been called."""
+        return self._fits is not None
+
+    @property
+    def fits(self) -> tuple[HyperbolicFit, ...]:
+        """The fitted model of each objective (raises RuntimeError before :meth:`fit`)."""
+        if self._fits is None:
+            raise RuntimeError("ImprovementModel: call fit(buffer) before using the model")
+        return self._fits
+
+    @property
+    def fit_iterations(self) -> tuple[int, ...]:
+        """The iterations whose tuples the last :meth:`fit` used, oldest first."""
+        return self._iterations
+
+    def window_mask(self, buffer: TaskBuffer) -> NDArray[np.bool_]:
+        """Which tuples of ``buffer`` the fit uses (see the ``window`` parameter)."""
+        iterations = buffer.iterations
+        if self.window is None:
+            return np.ones(len(buffer), dtype=bool)
+        recent = np.unique(iterations)[::-1]
+        count = min(self.window, recent.size)
+        while True:
+            mask = iterations >= recent[count - 1]
+            distinct = np.unique(np.round(buffer.preferences[mask] / _DISTINCT_TOL), axis=0)
+            if count == recent.size or distinct.shape[0] >= self.min_preferences:
+                return mask
+            count += 1
+
+    def fit(self, buffer: TaskBuffer) -> ImprovementModel:
+        """Fit one hyperbolic per objective on ``x = ω_i``, ``y = F_i(π_θi) − F_i(π_θ)``.
+
+        Returns ``self``. Raises ValueError if the buffer is empty or of another ``reward_dim``.
+        """
+        if not isinstance(buffer, TaskBuffer):
+            raise ValueError(f"buffer: expected a TaskBuffer, got {type(buffer).__name__}")
+        m = buffer.reward_dim
+        if self._m is not None and m != self._m:
+            raise ValueError(f"buffer: expected reward_dim {self._m}, got a buffer with {m}")
+        if len(buffer) == 0:
+            raise ValueError("buffer: expected at least one tuple, got an empty buffer")
+        f_scales = _per_objective(self._f_scale, "f_scale", m)
+        scales = _per_objective(self._scale, "scale", m)
+        mask = self.window_mask(buffer)
+        prefs = buffer.preferences[mask]
+        gains = buffer.improvements[mask]
+        self._fits = tuple(
+            fit_hyperbolic(
+                prefs[:, i], gains[:, i], loss=self.loss, f_scale=f_scales[i], y_scale=scales[i]
+            )
+            for i in range(m)
+        )
+        self._m = m
+        self._iterations = tuple(int(i) for i in np.unique(buffer.iterations[mask]))
+        return self
+
+    def predict_improvement(self, preferences: ArrayLike) -> NDArray[np.float64]:
+        """``Δ(ω)`` for each row of ``preferences`` ``[K, m]``, raw units, shape ``[K, m]``."""
+        fits = self.fits
+        prefs = _preference_matrix(preferences, "preferences", len(fits))
+        return np.stack([fit(prefs[:, i]) for i, fit in enumerate(fits)], axis=1)
+
+    def predict(self, base_objectives: ArrayLike, preferences: ArrayLike) -> NDArray[np.float64]:
+        """Predicted objective vectors ``F(π_θ) + Δ(ω)``, shape ``[K, m]``.
+
+        Parameters
+        ----------
+        base_objectives : array_like, shape (m,)
+            ``F(π_θ)`` of the current meta-policy.
+        preferences : array_like, shape (K, m)
+            Candidate preferences on the simplex.
+        """
+        base = _finite_vector(base_objectives, "base_objectives", len(self.fits))
+        return base + self.predict_improvement(preferences)
+
+    __call__ = predict
+
+
+Predictor = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
+"""``predictor(base_objectives [m], preferences [K, m]) -> predicted objectives [K, m]``."""
+
+
+# --- validation helpers, shared by archive.py and selection.py -----------------------------------
+
+
+def _reward_dim(value: Any, name: str = "reward_dim") -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 2:
+        raise ValueError(f"{name}: expected an integer >= 2, got {value!r}")
+    return int(value)
+
+
+def _non_negative_int(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise ValueError(f"{name}: expected a non-negative integer, got {value!r}")
+    return int(value)
+
+
+def _per_objective(value: Any, name: str, m: int) -> tuple[float | None, ...]:
+    """Broadcast None, a positive scalar or ``m`` positive values to a tuple of length ``m``."""
+    if value is None:
+        return (None,) * m
+    try:
+        array = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,))
+    except ValueError:
+        raise ValueError(f"{name}: expected a scalar or {m} values, got {value!r}") from None
+    return tuple(_positive(v, name) for v in array)
+
+
+def _iterations(value: Any, rows: int) -> NDArray[np.int64]:
+    if np.ndim(value) == 0:
+        return np.full(rows, _non_negative_int(value, "iteration"), dtype=np.int64)
+    array = np.asarray(value)
+    if array.shape != (rows,) or not np.issubdtype(array.dtype, np.integer) or (array < 0).any():
+        raise ValueError(
+            f"iteration: expected a non-negative integer or {rows} of them, got {value!r}"
+        )
+    return array.astype(np.int64)
+
+
+def _positive(value: Any, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not (math.isfinite(number) and number > 0):
+        raise ValueError(f"{name}: expected a positive finite number, got {value!r}")
+    return number
+
+
+def _finite_vector(value: ArrayLike, name: str, length: int | None = None) -> NDArray[np.float64]:
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a 1-D array of numbers, got {value!r}") from None
+    if array.ndim != 1 or (length is not None and array.shape[0] != length):
+        expected = "(n,)" if length is None else f"({length},)"
+        raise ValueError(f"{name}: expected shape {expected}, got {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name}: expected finite values, got {array.tolist()}")
+    return array
+
+
+def _finite_matrix(
+    value: ArrayLike, name: str, columns: int, rows: int | None = None
+) -> NDArray[np.float64]:
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a 2-D array of numbers") from None
+    if (
+        array.ndim != 2
+        or array.shape[1] != columns
+        or (rows is not None and array.shape[0] != rows)
+    ):
+        expected = f"({'n' if rows is None else rows}, {columns})"
+        raise ValueError(f"{name}: expected shape {expected}, got {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name}: expected finite values")
+    return array
+
+
+def _preference_matrix(value: ArrayLike, name: str, columns: int) -> NDArray[np.float64]:
+    array = _finite_matrix(value, name, columns)
+    if (array < -1e-9).any() or not np.allclose(array.sum(axis=1), 1.0, atol=1e-6):
+        bad = int(np.flatnonzero((array < -1e-9).any(axis=1) | ~np.isclose(array.sum(1), 1.0))[0])
+        raise ValueError(
+            f"{name}: expected non-negative rows summing to 1, got row {bad}: {array[bad].tolist()}"
+        )
+    return array

@@ -1,0 +1,307 @@
+"""The training loop shared by every algorithm: budget, checkpoints, metrics, progress.
+
+An algorithm is an object with ``name``, ``archive`` (a :class:`~pgmm.archive.ParetoArchive`),
+``iteration``, ``iteration_cost()`` (learning steps its next iteration will use), ``iterate()``,
+``state_dict()``/``load_state_dict()`` and ``meta_policy_state()`` (``None`` when it has no
+meta-policy). :func:`train` runs iterations while the next one fits in the budget, so the learning
+steps used never exceed ``total_steps``, and after each iteration atomically rewrites the run
+folder, so a killed run resumes from its last finished iteration and ends as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol, TextIO
+
+import numpy as np
+
+from pgmm.archive import ParetoArchive
+from pgmm.config import (
+    MetaMORLConfig,
+    MOEADConfig,
+    PGMetaMORLConfig,
+    PPOConfig,
+    RAConfig,
+    RunConfig,
+    config_from_mapping,
+    config_to_dict,
+)
+from pgmm.runs import RunFolder, RunFolderError
+from pgmm.workbench import Workbench
+
+
+class Algorithm(Protocol):
+    name: str
+    archive: ParetoArchive
+    iteration: int
+
+    def iteration_cost(self) -> int: ...
+    def iterate(self) -> None: ...
+    def state_dict(self) -> dict[str, Any]: ...
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+    def meta_policy_state(self) -> dict[str, Any] | None: ...
+
+
+@dataclass(frozen=True)
+class AlgorithmSpec:
+    """How to build one algorithm: its config dataclass and its constructor."""
+
+    config_class: type
+    build: Callable[[Workbench, Any], Algorithm]
+
+
+def _algorithms() -> dict[str, AlgorithmSpec]:
+    from pgmm.algorithms.meta_morl import MetaMORL
+    from pgmm.algorithms.moead import MOEAD
+    from pgmm.algorithms.pg_meta_morl import PGMetaMORL
+    from pgmm.algorithms.ra import RadialAlgorithm
+
+    return {
+        "pg-meta-morl": AlgorithmSpec(PGMetaMORLConfig, PGMetaMORL),
+        "ra": AlgorithmSpec(RAConfig, RadialAlgorithm),
+        "moead": AlgorithmSpec(MOEADConfig, MOEAD),
+        "meta-morl": AlgorithmSpec(MetaMORLConfig, MetaMORL),
+    }
+
+
+def algorithm_names() -> list[str]:
+    return sorted(_algorithms())
+
+
+def algorithm_spec(name: str) -> AlgorithmSpec:
+    specs = _algorithms()
+    if name not in specs:
+        raise ValueError(f"--algo: unknown algorithm {name!r}; expected one of {sorted(specs)}")
+    return specs[name]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything that defines a run."""
+
+    algo: str
+    run: RunConfig
+    ppo: PPOConfig
+    algorithm: Any
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "algo": self.algo,
+            "run": config_to_dict(self.run),
+            "ppo": config_to_dict(self.ppo),
+            "algorithm": config_to_dict(self.algorithm),
+        }
+
+    @classmethod
+    def from_dict(cls, record: dict[str, Any]) -> Settings:
+        try:
+            algo = record["algo"]
+            spec = algorithm_spec(algo)
+            return cls(
+                algo=algo,
+                run=config_from_mapping(RunConfig, record["run"], where="config [run]"),
+                ppo=config_from_mapping(PPOConfig, record["ppo"], where="config [ppo]"),
+                algorithm=config_from_mapping(
+                    spec.config_class, record["algorithm"], where="config [algorithm]"
+                ),
+            )
+        except KeyError as exc:
+            raise RunFolderError(f"config: missing section {exc}") from None
+
+
+@dataclass
+class TrainResult:
+    """What a finished (or budget-exhausted) run returns."""
+
+    archive: ParetoArchive
+    meta_policy_state: dict[str, Any] | None
+    metrics: list[dict[str, float]]
+    learning_steps: int
+    eval_steps: int
+    run_folder: Path | None
+
+
+def build(settings: Settings) -> tuple[Workbench, Algorithm]:
+    bench = Workbench(settings.run, settings.ppo)
+    algorithm = algorithm_spec(settings.algo).build(bench, settings.algorithm)
+    return bench, algorithm
+
+
+def train(
+    settings: Settings,
+    out: str | Path | None,
+    *,
+    resume: bool = False,
+    progress: str = "bar",
+    stream: TextIO | None = None,
+    tensorboard: bool = False,
+    max_iterations: int | None = None,
+) -> TrainResult:
+    """Run (or, with ``resume``, continue) a training run until the budget is used.
+
+    ``progress`` is ``"bar"`` (a progress bar with steps, steps/s, HV, archive size and ETA),
+    ``"log"`` (one line per iteration, for log files) or ``"none"``. ``max_iterations`` stops
+    early (used to test interruption; the budget still bounds the run).
+    """
+    if progress not in ("bar", "log", "none"):
+        raise ValueError(f"progress: expected 'bar', 'log' or 'none', got {progress!r}")
+    stream = sys.stderr if stream is None else stream
+    folder: RunFolder | None = None
+    if out is not None:
+        folder = RunFolder.open(out) if resume else RunFolder.create(out, settings.to_dict())
+    bench, algorithm = build(settings)
+    metrics: list[dict[str, float]] = []
+    if resume:
+        assert folder is not None
+        if folder.has_checkpoint:
+            state = folder.load_checkpoint()
+            algorithm.load_state_dict(state["algorithm"])
+            bench.load_state_dict(state["workbench"])
+            metrics = [dict(row) for row in state["metrics"]]
+    cost = algorithm.iteration_cost()
+    total = settings.run.total_steps
+    if bench.counters.learning_steps == 0 and cost > total:
+        raise ValueError(
+            f"--total-steps: {total} is less than one iteration of {settings.algo} "
+            f"({cost} learning steps); raise it or lower --steps-per-task / --num-tasks"
+        )
+    writer = _tensorboard_writer(folder) if tensorboard else None
+    bar = _progress_bar(total, bench.counters.learning_steps, stream) if progress == "bar" else None
+    started = time.perf_counter() - (metrics[-1]["wall_seconds"] if metrics else 0.0)
+    done = 0
+    try:
+        while bench.counters.learning_steps + algorithm.iteration_cost() <= total:
+            if max_iterations is not None and done >= max_iterations:
+                break
+            before = bench.counters.learning_steps
+            algorithm.iterate()
+            done += 1
+            row = _metrics_row(bench, algorithm, time.perf_counter() - started)
+            metrics.append(row)
+            if folder is not None:
+                _save(folder, bench, algorithm, metrics)
+            if writer is not None:
+                for key, value in row.items():
+                    writer.add_scalar(key, value, int(row["learning_steps"]))
+            if bar is not None:
+                bar.set_postfix(hv=f"{row['hypervolume']:.4g}", archive=int(row["archive_size"]))
+                bar.update(bench.counters.learning_steps - before)
+            elif progress == "log":
+                print(_log_line(row, total), file=stream, flush=True)
+    finally:
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
+        bench.close()
+    return TrainResult(
+        archive=algorithm.archive,
+        meta_policy_state=algorithm.meta_policy_state(),
+        metrics=metrics,
+        learning_steps=bench.counters.learning_steps,
+        eval_steps=bench.counters.eval_steps,
+        run_folder=None if folder is None else folder.path,
+    )
+
+
+def _metrics_row(bench: Workbench, algorithm: Algorithm, wall: float) -> dict[str, float]:
+    archive = algorithm.archive
+    positive = bench.run.positive_front_only
+    seconds = bench.counters.seconds
+    return {
+        "iteration": float(algorithm.iteration),
+        "learning_steps": float(bench.counters.learning_steps),
+        "eval_steps": float(bench.counters.eval_steps),
+        "wall_seconds": wall,
+        "steps_per_second": bench.counters.learning_steps / wall if wall > 0 else 0.0,
+        "rollout_seconds": seconds.get("rollout", 0.0),
+        "update_seconds": seconds.get("update", 0.0),
+        "eval_seconds": seconds.get("evaluation", 0.0),
+        "selection_seconds": seconds.get("selection", 0.0),
+        "hypervolume": float(archive.hypervolume(positive_only=positive)),
+        "sparsity": float(archive.sparsity(positive_only=positive)),
+        "archive_size": float(len(archive)),
+    }
+
+
+def _save(
+    folder: RunFolder, bench: Workbench, algorithm: Algorithm, metrics: list[dict[str, float]]
+) -> None:
+    # The checkpoint goes first: the other files can always be rebuilt from it on resume.
+    folder.save_checkpoint(
+        {
+            "iteration": algorithm.iteration,
+            "algorithm": algorithm.state_dict(),
+            "workbench": bench.state_dict(),
+            "metrics": metrics,
+        }
+    )
+    folder.save_archive(algorithm.archive.to_json_dict())
+    folder.save_policies(
+        {
+            "meta": algorithm.meta_policy_state(),
+            "archive": [entry.policy_state for entry in algorithm.archive.entries],
+        }
+    )
+    folder.save_metrics(metrics)
+
+
+def _progress_bar(total: int, initial: int, stream: TextIO) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total, initial=initial, unit="step", unit_scale=True, file=stream, dynamic_ncols=True
+    )
+
+
+def _log_line(row: dict[str, float], total: int) -> str:
+    return (
+        f"iteration {int(row['iteration'])}: {int(row['learning_steps'])}/{total} steps "
+        f"({row['steps_per_second']:.0f}/s), eval steps {int(row['eval_steps'])}, "
+        f"HV {row['hypervolume']:.6g}, S {row['sparsity']:.6g}, archive {int(row['archive_size'])}"
+    )
+
+
+def _tensorboard_writer(folder: RunFolder | None) -> Any:
+    if folder is None:
+        raise ValueError("--tensorboard: needs a run folder (--out)")
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise ValueError(
+            "--tensorboard: the tensorboard package is not installed (pip install tensorboard)"
+        ) from None
+    return SummaryWriter(log_dir=str(folder.path / "tensorboard"))
+
+
+def front_table(archive: ParetoArchive) -> str:
+    """A plain-text table of the archive: preference, objective vector, step found."""
+    m = archive.reward_dim
+    header = ["#"] + [f"w{i + 1}" for i in range(m)] + [f"F{i + 1}" for i in range(m)] + ["step"]
+    rows = []
+    order = np.argsort(-archive.objectives[:, 0]) if len(archive) else []
+    for rank, idx in enumerate(order):
+        e = archive.entries[idx]
+        rows.append(
+            [str(rank)]
+            + [f"{w:.3f}" for w in e.preference]
+            + [f"{f:.2f}" for f in e.objectives]
+            + [str(e.step)]
+        )
+    widths = [
+        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)
+    ]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))]
+    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(lines)
+
+
+def replace_total_steps(settings: Settings, total_steps: int) -> Settings:
+    return dataclasses.replace(
+        settings, run=dataclasses.replace(settings.run, total_steps=total_steps)
+    )

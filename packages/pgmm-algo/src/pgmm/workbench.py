@@ -1,0 +1,255 @@
+"""What every algorithm shares: environments, step accounting, seeding, PPO iterations.
+
+An algorithm module asks the :class:`Workbench` to sample trajectories, evaluate policies and run
+PPO updates; the workbench counts every env step (learning steps toward the budget, evaluation
+steps separately), checks the data for NaN, and derives every random stream from the run's seed so
+that the same seed gives the same run, also across a resume.
+
+Determinism across resume: every rollout starts from freshly reset environments seeded from
+``(seed, number of rollouts so far)``, so no hidden simulator state has to be checkpointed. The
+cost is that an episode never spans two rollouts; with PGMORL's 2048 steps per task over 4 env
+copies (512 steps each) and 500-step episodes, that drops at most the tail of one episode per copy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from gymnasium.vector import AutoresetMode
+
+from pgmm.config import PPOConfig, RunConfig
+from pgmm.envs import env_dims
+from pgmm.evaluation import evaluate
+from pgmm.nets import StackedPolicy
+from pgmm.ppo import PPOBatch, make_batch, make_optimizer, ppo_update
+from pgmm.rollout import Rollout, RolloutCollector
+
+
+class TrainingDivergedError(RuntimeError):
+    """NaN or inf appeared in observations, rewards or losses; says where."""
+
+
+def _seed_for(seed: int, *stream: int) -> int:
+    return int(np.random.SeedSequence([seed, *stream]).generate_state(1)[0])
+
+
+def check_finite(where: str, **arrays: Any) -> None:
+    """Raise :class:`TrainingDivergedError` naming ``where`` and the array if any is not finite."""
+    for name, value in arrays.items():
+        data = (
+            value.detach().cpu().numpy() if isinstance(value, torch.Tensor) else np.asarray(value)
+        )
+        if data.size and not np.all(np.isfinite(data)):
+            bad = int(np.size(data) - np.count_nonzero(np.isfinite(data)))
+            raise TrainingDivergedError(
+                f"{where}: {name} has {bad} non-finite value(s); the run stops here and the last "
+                "checkpoint (the previous iteration) is kept intact"
+            )
+
+
+@dataclass
+class Counters:
+    """Step accounting and stream counters, saved in every checkpoint."""
+
+    learning_steps: int = 0
+    eval_steps: int = 0
+    rollouts: int = 0
+    evaluations: int = 0
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def add_time(self, phase: str, started: float) -> None:
+        self.seconds[phase] = self.seconds.get(phase, 0.0) + time.perf_counter() - started
+
+
+class Workbench:
+    """Environments, counters and random streams of one run."""
+
+    def __init__(self, run: RunConfig, ppo: PPOConfig) -> None:
+        self.run = run
+        self.ppo = ppo
+        dims = env_dims(run.env_id)
+        self.obs_dim, self.act_dim, self.reward_dim = dims.obs_dim, dims.act_dim, dims.reward_dim
+        torch.set_num_threads(ppo.torch_threads)
+        self.counters = Counters()
+        self.rng = np.random.default_rng(_seed_for(run.seed, 0))
+        self.torch_generator = torch.Generator().manual_seed(_seed_for(run.seed, 1))
+        self._collectors: dict[int, RolloutCollector] = {}
+        self._eval_envs: dict[int, gymnasium.vector.VectorEnv] = {}
+
+    # --- policies -------------------------------------------------------------------------------
+    def new_policy(self, num_policies: int) -> StackedPolicy:
+        return StackedPolicy.from_config(
+            num_policies,
+            self.obs_dim,
+            self.act_dim,
+            self.reward_dim,
+            self.ppo,
+            generator=self.torch_generator,
+        )
+
+    def new_optimizer(self, policy: StackedPolicy) -> torch.optim.Optimizer:
+        return make_optimizer(policy, self.ppo)
+
+    def learning_rate(self) -> float:
+        """Linearly decayed step size, by the fraction of the learning budget used."""
+        if not self.ppo.lr_decay:
+            return self.ppo.learning_rate
+        used = min(self.counters.learning_steps / self.run.total_steps, 1.0)
+        return self.ppo.learning_rate * max(1.0 - used, 0.0)
+
+    # --- interaction ----------------------------------------------------------------------------
+    def _make_vector_env(self, num_envs: int) -> gymnasium.vector.VectorEnv:
+        return gymnasium.make_vec(
+            self.run.env_id,
+            num_envs=num_envs,
+            vectorization_mode="vector_entry_point",
+            autoreset_mode=AutoresetMode.SAME_STEP,
+        )
+
+    def collect(self, policy: StackedPolicy, *, where: str) -> Rollout:
+        """Sample ``steps_per_task`` env steps per policy; they count toward the budget."""
+        k = policy.num_policies
+        if k not in self._collectors:
+            env = self._make_vector_env(k * self.ppo.num_envs)
+            self._collectors[k] = RolloutCollector(env, k, config=self.ppo)
+        collector = self._collectors[k]
+        collector.reset(seed=_seed_for(self.run.seed, 2, self.counters.rollouts))
+        self.counters.rollouts += 1
+        started = time.perf_counter()
+        rollout = collector.collect(policy, self.ppo.rollout_length)
+        self.counters.add_time("rollout", started)
+        self.counters.learning_steps += rollout.num_steps
+        check_finite(where, observations=rollout.obs, rewards=rollout.raw_rewards)
+        return rollout
+
+    def evaluate(self, policy: StackedPolicy) -> np.ndarray:
+        """Objective vectors F(π) [K, m]: raw undiscounted returns of deterministic episodes."""
+        k = policy.num_policies
+        episodes = self.run.eval_episodes
+        if k not in self._eval_envs:
+            self._eval_envs[k] = self._make_vector_env(k * episodes)
+        started = time.perf_counter()
+        result = evaluate(
+            self._eval_envs[k],
+            policy,
+            episodes_per_policy=episodes,
+            deterministic=True,
+            seed=_seed_for(self.run.seed, 3, self.counters.evaluations),
+        )
+        self.counters.add_time("evaluation", started)
+        self.counters.evaluations += 1
+        self.counters.eval_steps += int(result.num_steps)
+        check_finite("evaluation", objectives=result.objectives)
+        return np.asarray(result.objectives, dtype=np.float64)
+
+    # --- learning -------------------------------------------------------------------------------
+    def batch(
+        self,
+        rollout: Rollout,
+        policy: StackedPolicy,
+        preferences: np.ndarray,
+        *,
+        recompute_log_prob: bool = True,
+    ) -> PPOBatch:
+        """Per-objective GAE, scalarised by each policy's preference (see :func:`make_batch`)."""
+        return make_batch(
+            rollout,
+            policy,
+            preferences,
+            config=self.ppo,
+            recompute_log_prob=recompute_log_prob,
+        )
+
+    def objective_advantages(self, rollout: Rollout, policy: StackedPolicy) -> torch.Tensor:
+        """[K, m, S] advantages of each objective alone, in raw reward units.
+
+        Scalarising is linear, so the advantage of objective j is the scalarised advantage for
+        the unit preference e_j; :func:`make_batch` undoes the reward scaling.
+        """
+        k, m = policy.num_policies, self.reward_dim
+        unit = np.tile(np.eye(m), (k, 1))
+        batch = self.batch(rollout.replicate(m), policy.replicate(m), unit)
+        return batch.advantages.reshape(k, m, -1)
+
+    def update(
+        self,
+        policy: StackedPolicy,
+        optimizer: torch.optim.Optimizer,
+        batch: PPOBatch,
+        *,
+        where: str,
+        epochs: int | None = None,
+    ) -> dict[str, np.ndarray]:
+        """One batched PPO update of all K policies; stops the run on a non-finite loss."""
+        config = self.ppo if epochs is None else dataclasses.replace(self.ppo, update_epochs=epochs)
+        started = time.perf_counter()
+        stats = ppo_update(
+            policy,
+            optimizer,
+            batch,
+            config=config,
+            learning_rate=self.learning_rate(),
+            generator=self.torch_generator,
+        )
+        self.counters.add_time("update", started)
+        check_finite(where, **{f"loss '{k}'": v for k, v in stats.items()})
+        check_finite(where, parameters=policy.flat_parameters)
+        return stats
+
+    def ppo_iteration(
+        self,
+        policy: StackedPolicy,
+        optimizer: torch.optim.Optimizer,
+        preferences: np.ndarray,
+        *,
+        where: str,
+    ) -> Rollout:
+        """Plain PPO: sample with each policy, then update each on its own data and preference."""
+        rollout = self.collect(policy, where=f"{where} (rollout)")
+        batch = self.batch(rollout, policy, preferences)
+        self.update(policy, optimizer, batch, where=f"{where} (update)")
+        return rollout
+
+    # --- state ----------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "counters": {
+                "learning_steps": self.counters.learning_steps,
+                "eval_steps": self.counters.eval_steps,
+                "rollouts": self.counters.rollouts,
+                "evaluations": self.counters.evaluations,
+                "seconds": dict(self.counters.seconds),
+            },
+            "numpy_rng": _bit_generator_state(self.rng),
+            "torch_generator": self.torch_generator.get_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        c = state["counters"]
+        self.counters = Counters(
+            learning_steps=int(c["learning_steps"]),
+            eval_steps=int(c["eval_steps"]),
+            rollouts=int(c["rollouts"]),
+            evaluations=int(c["evaluations"]),
+            seconds={k: float(v) for k, v in c["seconds"].items()},
+        )
+        self.rng.bit_generator.state = state["numpy_rng"]
+        self.torch_generator.set_state(state["torch_generator"])
+
+    def close(self) -> None:
+        for collector in self._collectors.values():
+            collector.close()
+        for env in self._eval_envs.values():
+            env.close()
+        self._collectors.clear()
+        self._eval_envs.clear()
+
+
+def _bit_generator_state(rng: np.random.Generator) -> dict[str, Any]:
+    return dict(rng.bit_generator.state)

@@ -1,0 +1,135 @@
+"""The `pgmm` command line, in process, on the toy env (and one real env)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pgmm.cli import main
+
+TINY = [
+    "--steps-per-task", "64", "--num-envs", "2", "--update-epochs", "1",
+    "--num-minibatches", "2", "--num-tasks", "3", "--candidates", "8",
+    "--augment-preferences", "2",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "run"
+    code = main(
+        ["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "1.024e3", "--out", str(out),
+         "--quiet", *TINY]
+    )  # fmt: skip
+    assert code == 0
+    return out
+
+
+def test_eval_prints_the_front(trained_run, capsys):
+    assert (trained_run / "archive.json").exists()
+    assert main(["eval", str(trained_run)]) == 0
+    out = capsys.readouterr().out
+    assert "hypervolume" in out
+    assert "sparsity" in out
+    assert "F1" in out
+
+
+def test_train_output(tmp_path, capsys):
+    code = main(
+        ["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "512", "--out",
+         str(tmp_path / "r"), "--quiet", "--seed", "3", *TINY]
+    )  # fmt: skip
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "Pareto front" in captured.out
+    assert "learning steps" in captured.out
+    assert "iteration 1:" in captured.err
+    config = json.loads((tmp_path / "r" / "config.json").read_text())["config"]
+    assert config["run"]["seed"] == 3
+    assert config["run"]["total_steps"] == 512
+    assert config["ppo"]["steps_per_task"] == 64
+
+
+def test_toml_config_and_command_line_precedence(tmp_path):
+    toml = tmp_path / "run.toml"
+    toml.write_text(
+        '[run]\nenv_id = "mo-ToyPointMass-v0"\ntotal_steps = 512\nseed = 7\n'
+        "[ppo]\nsteps_per_task = 64\nnum_envs = 2\nnum_minibatches = 2\nupdate_epochs = 1\n"
+        "[algorithm]\nnum_tasks = 3\ncandidates = 8\naugment_preferences = 0\n"
+    )
+    out = tmp_path / "r"
+    assert main(["train", "--config", str(toml), "--seed", "9", "--out", str(out), "--quiet"]) == 0
+    config = json.loads((out / "config.json").read_text())["config"]
+    assert config["run"]["seed"] == 9  # the command line wins
+    assert config["algorithm"]["augment_preferences"] == 0  # the file wins over the default
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["train", "--env", "mo-Hoper-v3"], "--env: unknown environment 'mo-Hoper-v3'; did you mean"),
+        (["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "0"], "total_steps: expected a positive"),
+        (["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "lots"], "--total-steps: expected a whole number"),
+        (["train", "--gamma", "2"], "gamma: expected a value in"),
+        (["train", "--config", "/nonexistent/run.toml"], "--config: /nonexistent/run.toml does not exist"),
+        (["train", "--resume", "/nonexistent/run"], "is not a folder"),
+        (["eval", "/nonexistent/run"], "is not a folder"),
+    ],
+)  # fmt: skip
+def test_bad_input_is_named_before_any_work(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("weights", "message"),
+    [
+        ("0.5,0.3,0.2", "--weights: expected 2 numbers (one per objective), got 3"),
+        ("1.5,-0.5", "--weights: expected non-negative numbers"),
+        ("0.5,0.6", "--weights: expected numbers summing to 1, got sum 1.1"),
+        ("a,b", "--weights: expected comma-separated numbers"),
+    ],
+)
+def test_adapt_checks_the_weights(trained_run, weights, message, capsys):
+    assert main(["adapt", str(trained_run), "--weights", weights]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_adapt_from_the_meta_policy_and_from_scratch(trained_run, tmp_path, capsys):
+    for init in ("meta", "random"):
+        save = tmp_path / f"{init}.pt"
+        argv = ["adapt", str(trained_run), "--weights", "0.3,0.7", "--iterations", "2",
+                "--init", init, "--save", str(save)]  # fmt: skip
+        assert main(argv) == 0
+        out = capsys.readouterr().out
+        assert "objective vector:" in out
+        assert save.exists()
+
+
+def test_plot_writes_a_png(trained_run, tmp_path):
+    png = tmp_path / "front.png"
+    assert main(["plot", str(trained_run), "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_resume_a_finished_run_with_a_larger_budget(tmp_path, capsys):
+    out = tmp_path / "r"
+    base = ["--env", "mo-ToyPointMass-v0", "--out", str(out), "--quiet", *TINY]
+    assert main(["train", "--total-steps", "512", *base]) == 0
+    assert main(["train", "--resume", str(out), "--total-steps", "1024", "--quiet"]) == 0
+    assert "1024 learning steps" in capsys.readouterr().out
+
+
+def test_envs_lists_the_seven_benchmarks(capsys):
+    assert main(["envs"]) == 0
+    out = capsys.readouterr().out
+    for env_id in ("mo-HalfCheetah-v2", "mo-Hopper-v3", "mo-Humanoid-v2"):
+        assert env_id in out
+
+
+def test_train_on_a_real_env(tmp_path, capsys):
+    argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "512", "--out",
+            str(tmp_path / "c"), "--quiet", *TINY]  # fmt: skip
+    assert main(argv) == 0
+    assert "hypervolume" in capsys.readouterr().out

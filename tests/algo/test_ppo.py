@@ -1,0 +1,492 @@
+"""The PPO core's pure functions against hand-computed values, and the batched update."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from pgmm.config import PPOConfig
+from pgmm.evaluation import evaluate
+from pgmm.nets import StackedPolicy
+from pgmm.ppo import (
+    PPOBatch,
+    RunningMoments,
+    clip_grad_norm_per_policy_,
+    clipped_policy_loss,
+    gae,
+    linear_lr,
+    load_optimizer_policy_state,
+    make_batch,
+    make_optimizer,
+    merge_moments_,
+    merge_running_moments,
+    normalise,
+    optimizer_policy_state,
+    ppo_loss,
+    ppo_update,
+    scalarise,
+    scale_rewards,
+    value_loss,
+)
+from pgmm.rollout import RolloutCollector
+from tests.algo.toy_env import make_toy_vector_env
+
+
+# ------------------------------------------------------------------------ running moments
+def test_merge_running_moments_hand_computed():
+    # {1} merged with {2, 4} (mean 3, population variance 1) is {1, 2, 4}
+    m = merge_running_moments([1.0], [0.0], 1.0, [3.0], [1.0], 2.0)
+    assert m.mean == pytest.approx([7 / 3])
+    assert m.var == pytest.approx([14 / 9])
+    assert m.count == 3.0
+
+
+def test_merge_running_moments_equals_moments_of_the_union():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(2, 7, 3)), rng.normal(2.0, 3.0, size=(2, 5, 3))
+    m = merge_running_moments(
+        a.mean(1), a.var(1), np.full(2, 7.0), b.mean(1), b.var(1), np.full(2, 5.0)
+    )
+    union = np.concatenate([a, b], axis=1)
+    np.testing.assert_allclose(m.mean, union.mean(1))
+    np.testing.assert_allclose(m.var, union.var(1))
+    np.testing.assert_array_equal(m.count, [12.0, 12.0])
+
+
+def test_merge_running_moments_torch_and_inputs_unchanged():
+    mean, var, count = torch.zeros(2, 3, dtype=torch.float64), torch.ones(2, 3), torch.ones(2)
+    m = merge_running_moments(mean, var, count, mean + 1, var, count)
+    assert isinstance(m.mean, torch.Tensor)
+    torch.testing.assert_close(m.mean, torch.full((2, 3), 0.5, dtype=torch.float64))
+    torch.testing.assert_close(m.var, torch.full((2, 3), 1.25, dtype=torch.float64))
+    assert mean.abs().sum() == 0
+    assert count.tolist() == [1.0, 1.0]
+
+
+def test_merge_moments_in_place_matches_the_pure_function():
+    rng = np.random.default_rng(1)
+    mean, var, count = rng.normal(size=(3, 4)), rng.uniform(1, 2, (3, 4)), np.full(3, 10.0)
+    batch = rng.normal(size=(3, 6, 4))
+    expected = merge_running_moments(mean, var, count, batch.mean(1), batch.var(1), np.full(3, 6.0))
+    merge_moments_(mean, var, count, batch)
+    for got, want in zip((mean, var, count), expected, strict=True):
+        np.testing.assert_allclose(got, want)
+
+
+# -------------------------------------------------------------------------- reward scaler
+def test_scale_rewards_hand_computed_two_steps():
+    # One env, one objective, γ = 0.5, prior moments (mean 0, var 1, count 1).
+    moments = RunningMoments(np.zeros((1, 1)), np.ones((1, 1)), np.ones(1))
+    ret = np.zeros((1, 1, 1))
+    # step 1: return 2; moments of {prior, 2}: mean 1, var (1 + 0 + 4·½)/2 = 1.5
+    out = scale_rewards([[[2.0]]], ret, [[False]], moments, gamma=0.5)
+    assert out.returns[0, 0, 0] == pytest.approx(2.0)
+    assert out.moments.var[0, 0] == pytest.approx(1.5)
+    assert out.rewards[0, 0, 0] == pytest.approx(2.0 / math.sqrt(1.5 + 1e-8))
+    # step 2 ends the episode: return 0.5·2 + 2 = 3; var (1.5·2 + 0 + 2²·(2·1/3))/3 = 17/9
+    out = scale_rewards([[[2.0]]], out.returns, [[True]], out.moments, gamma=0.5)
+    assert out.moments.mean[0, 0] == pytest.approx(5 / 3)
+    assert out.moments.var[0, 0] == pytest.approx(17 / 9)
+    assert out.moments.count[0] == 3.0
+    assert out.rewards[0, 0, 0] == pytest.approx(2.0 / math.sqrt(17 / 9 + 1e-8))
+    assert out.returns[0, 0, 0] == 0.0  # reset at the episode's end
+
+
+def test_scale_rewards_clip_groups_and_no_update():
+    moments = RunningMoments(np.zeros((2, 2)), np.full((2, 2), 1e-4), np.full(2, 1e6))
+    rewards = np.array([[[1.0, -1.0]], [[0.0, 0.0]]])
+    ret = np.zeros((2, 1, 2))
+    out = scale_rewards(rewards, ret, np.zeros((2, 1), bool), moments, gamma=0.9, update=False)
+    np.testing.assert_allclose(out.rewards, [[[10.0, -10.0]], [[0.0, 0.0]]])  # ±100 clipped
+    np.testing.assert_array_equal(out.moments.var, moments.var)
+    assert ret.sum() == 0.0  # inputs unchanged
+    unclipped = scale_rewards(
+        rewards, ret, np.zeros((2, 1), bool), moments, gamma=0.9, clip=None, update=False
+    )
+    np.testing.assert_allclose(unclipped.rewards[0, 0], np.array([1, -1]) / np.sqrt(1e-4 + 1e-8))
+
+
+def test_scale_rewards_rejects_mismatched_shapes():
+    moments = RunningMoments(np.zeros((1, 2)), np.ones((1, 2)), np.ones(1))
+    with pytest.raises(ValueError, match="dones"):
+        scale_rewards(
+            np.zeros((1, 3, 2)), np.zeros((1, 3, 2)), np.zeros((1, 2)), moments, gamma=0.9
+        )
+    with pytest.raises(ValueError, match="returns"):
+        scale_rewards(
+            np.zeros((1, 3, 2)), np.zeros((1, 2, 2)), np.zeros((1, 3)), moments, gamma=0.9
+        )
+
+
+# ----------------------------------------------------------------------------------- GAE
+# Three steps of one env; rewards 1, 2, 3; V(s_t) = 0.5, 1, 1.5; V(s_{t+1}) = 1, 1.5, 2;
+# γ = λ = 0.5, so γλ = 0.25.
+R = np.array([1.0, 2.0, 3.0])
+V = np.array([0.5, 1.0, 1.5])
+NV = np.array([1.0, 1.5, 2.0])
+
+
+def _gae1(rewards, values, next_values, terminated, dones, **kw):
+    adv, ret = gae(
+        np.asarray(rewards)[:, None, None],
+        np.asarray(values)[:, None, None],
+        np.asarray(next_values)[:, None, None],
+        np.asarray(terminated)[:, None],
+        np.asarray(dones)[:, None],
+        **{"gamma": 0.5, "gae_lambda": 0.5, **kw},
+    )
+    return adv[:, 0, 0], ret[:, 0, 0]
+
+
+def test_gae_without_episode_ends():
+    # δ = 1 + 0.5 − 0.5 = 1, 2 + 0.75 − 1 = 1.75, 3 + 1 − 1.5 = 2.5
+    adv, ret = _gae1(R, V, NV, [False] * 3, [False] * 3)
+    np.testing.assert_allclose(adv, [1.0 + 0.25 * 2.375, 1.75 + 0.25 * 2.5, 2.5])
+    np.testing.assert_allclose(ret, adv + V)
+
+
+def test_gae_termination_cuts_bootstrap_and_trace():
+    # terminated at t = 1: δ1 = 2 − 1 = 1 whatever V(s_2) says; A0 = 1 + 0.25·1
+    adv, _ = _gae1(R, V, [1.0, 100.0, 2.0], [False, True, False], [False, True, False])
+    np.testing.assert_allclose(adv, [1.25, 1.0, 2.5])
+
+
+def test_gae_truncation_bootstraps_from_final_value_and_cuts_trace():
+    # truncated at t = 1 with V(final obs) = 4: δ1 = 2 + 0.5·4 − 1 = 3; A0 = 1 + 0.25·3
+    adv, _ = _gae1(R, V, [1.0, 4.0, 2.0], [False, False, False], [False, True, False])
+    np.testing.assert_allclose(adv, [1.75, 3.0, 2.5])
+
+
+def test_gae_is_per_objective_and_per_env():
+    rewards = np.stack([np.stack([R, 2 * R], -1), np.stack([R, R], -1)], 1)  # [T, 2 envs, 2]
+    values = np.broadcast_to(V[:, None, None], rewards.shape)
+    next_values = np.broadcast_to(NV[:, None, None], rewards.shape)
+    term = np.array([[False, False], [False, True], [False, False]])
+    adv, _ = gae(rewards, values, next_values, term, term, gamma=0.5, gae_lambda=0.5)
+    np.testing.assert_allclose(adv[:, 0, 0], _gae1(R, V, NV, [False] * 3, [False] * 3)[0])
+    np.testing.assert_allclose(adv[:, 0, 1], _gae1(2 * R, V, NV, [False] * 3, [False] * 3)[0])
+    np.testing.assert_allclose(adv[:, 1, 1], [1.25, 1.0, 2.5])
+
+
+def test_gae_lambda_one_gamma_one_is_monte_carlo():
+    _adv, ret = _gae1(R, V, NV, [False] * 3, [False] * 3, gamma=1.0, gae_lambda=1.0)
+    np.testing.assert_allclose(ret, [1 + 2 + 3 + 2.0, 2 + 3 + 2.0, 3 + 2.0])
+
+
+def test_gae_rejects_bad_arguments():
+    ok = np.zeros((3, 1, 2)), np.zeros((3, 1))
+    with pytest.raises(ValueError, match="gamma"):
+        gae(ok[0], ok[0], ok[0], ok[1], ok[1], gamma=1.5, gae_lambda=0.9)
+    with pytest.raises(ValueError, match="next_values"):
+        gae(ok[0], ok[0], np.zeros((2, 1, 2)), ok[1], ok[1], gamma=0.9, gae_lambda=0.9)
+    with pytest.raises(ValueError, match="dones"):
+        gae(ok[0], ok[0], ok[0], ok[1], np.zeros((3, 2)), gamma=0.9, gae_lambda=0.9)
+
+
+# ---------------------------------------------------------------- scalarisation, losses
+def test_scalarise_and_normalise():
+    adv = np.array([[[1.0, 2.0], [3.0, -1.0]]])
+    np.testing.assert_allclose(scalarise(adv, [[[0.25, 0.75]]]), [[1.75, 0.0]])
+    torch.testing.assert_close(
+        scalarise(torch.tensor(adv), torch.tensor([0.5, 0.5], dtype=torch.float64)),
+        torch.tensor([[1.5, 1.0]], dtype=torch.float64),
+    )
+    x = np.array([[1.0, 2.0, 3.0], [2.0, 2.0, 5.0]])
+    np.testing.assert_allclose(normalise(x, eps=0.0)[0], [-1.0, 0.0, 1.0])
+    torch.testing.assert_close(normalise(torch.tensor(x)), torch.tensor(normalise(x)))
+
+
+def test_clipped_policy_loss_four_clip_cases():
+    # (A, δ): (1, 1.5) clipped at 1.2; (1, 0.5) unclipped; (−1, 1.5) unclipped; (−1, 0.5) clipped
+    adv = torch.tensor([[1.0, 1.0, -1.0, -1.0]])
+    log_prob = torch.log(torch.tensor([[1.5, 0.5, 1.5, 0.5]])).requires_grad_()
+    out = clipped_policy_loss(log_prob, torch.zeros(1, 4), adv, clip_coef=0.2)
+    assert out.loss.item() == pytest.approx((-1.2 - 0.5 + 1.5 + 0.8) / 4)
+    assert out.clip_fraction.item() == 1.0
+    kl = np.mean([r - 1 - math.log(r) for r in (1.5, 0.5, 1.5, 0.5)])
+    assert out.approx_kl.item() == pytest.approx(kl, rel=1e-6)
+    (grad,) = torch.autograd.grad(out.loss.sum(), log_prob)
+    # no gradient where the clipped term is the max; −A·δ/4 elsewhere
+    np.testing.assert_allclose(grad.numpy(), [[0.0, -0.5 / 4, 1.5 / 4, 0.0]], atol=1e-7)
+
+
+def test_clipped_policy_loss_inside_the_clip_range_and_per_policy():
+    log_prob = torch.log(torch.tensor([[1.1, 1.1], [1.0, 1.0]]))
+    adv = torch.tensor([[2.0, 2.0], [1.0, -1.0]])
+    out = clipped_policy_loss(log_prob, torch.zeros(2, 2), adv, clip_coef=0.2)
+    torch.testing.assert_close(out.loss, torch.tensor([-2.2, 0.0]))
+    torch.testing.assert_close(out.clip_fraction, torch.zeros(2))
+
+
+def test_value_loss_hand_computed():
+    values = torch.tensor([[[1.0, 2.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 0.0]]])
+    torch.testing.assert_close(value_loss(values, torch.zeros(2, 2, 2)), torch.tensor([0.625, 0.0]))
+
+
+def test_clip_grad_norm_per_policy():
+    grads = torch.tensor([[3.0, 4.0], [0.3, 0.4]])
+    norms = clip_grad_norm_per_policy_(grads, 1.0)
+    torch.testing.assert_close(norms, torch.tensor([5.0, 0.5]))
+    torch.testing.assert_close(grads, torch.tensor([[0.6, 0.8], [0.3, 0.4]]))
+
+
+def test_linear_lr():
+    config = PPOConfig(learning_rate=1e-3)
+    assert linear_lr(config, 0, 100) == 1e-3
+    assert linear_lr(config, 75, 100) == pytest.approx(2.5e-4)
+    assert linear_lr(config, 150, 100) == 0.0
+    assert linear_lr(PPOConfig(learning_rate=1e-3, lr_decay=False), 75, 100) == 1e-3
+    with pytest.raises(ValueError, match="total_steps"):
+        linear_lr(config, 0, 0)
+
+
+# ------------------------------------------------------------------------ make_batch
+def _rollout(k=2, e=2, steps=12, max_steps=5, seed=0):
+    env = make_toy_vector_env(k * e, seed=seed, max_episode_steps=max_steps)
+    policy = StackedPolicy(k, 3, 2, 2, generator=torch.Generator().manual_seed(seed))
+    collector = RolloutCollector(env, k, config=PPOConfig(gamma=0.9), seed=seed)
+    return policy, collector.collect(policy, steps)
+
+
+@pytest.mark.parametrize("recompute_values", [False, True])
+def test_make_batch_matches_gae_with_truncation_bootstrap(recompute_values):
+    policy, rollout = _rollout()
+    config = PPOConfig(gamma=0.9, gae_lambda=0.8)
+    prefs = np.array([[0.3, 0.7], [1.0, 0.0]])
+    batch = make_batch(rollout, policy, prefs, config=config, recompute_values=recompute_values)
+    k, t, e = rollout.log_prob.shape
+    assert rollout.truncated[:, 4].all()
+    assert rollout.truncated.sum() == 2 * k * e
+
+    if recompute_values:
+        v = policy.values(rollout.obs.reshape(k, t * e, 3)).numpy().reshape(k, t, e, 2)
+        next_v = np.concatenate([v[:, 1:], policy.values(rollout.last_obs).numpy()[:, None]], 1)
+        final_v = policy.values(rollout.final_obs.reshape(k, t * e, 3)).numpy()
+        next_v = np.where(rollout.truncated[..., None], final_v.reshape(k, t, e, 2), next_v)
+    else:
+        v, next_v = rollout.values, rollout.next_values
+    done = rollout.terminated | rollout.truncated
+    arrays = (rollout.rewards, v, next_v, rollout.terminated, done)
+    adv, ret = gae(*(np.moveaxis(a, 1, 0) for a in arrays), gamma=0.9, gae_lambda=0.8)
+    adv, ret = np.moveaxis(adv, 0, 1), np.moveaxis(ret, 0, 1)
+    scale = np.sqrt(policy.ret_var.numpy() + 1e-8)[:, None, None, :]
+    expected = (adv * scale * prefs[:, None, None, :]).sum(-1).reshape(k, t * e)
+    np.testing.assert_allclose(batch.advantages.numpy(), expected, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(
+        batch.returns.numpy(), ret.reshape(k, t * e, 2), rtol=1e-4, atol=1e-5
+    )
+    assert batch.obs.shape == (k, t * e, 3)
+    assert batch.actions.shape == (k, t * e, 2)
+
+
+def test_make_batch_log_prob_options_and_no_unscaling():
+    policy, rollout = _rollout()
+    prefs = np.full((2, 2), 0.5)
+    config = PPOConfig()
+    recomputed = make_batch(rollout, policy, prefs, config=config)
+    with torch.no_grad():
+        log_prob = policy.evaluate_actions(
+            rollout.obs.reshape(2, -1, 3), torch.from_numpy(rollout.actions.reshape(2, -1, 2))
+        )[0]
+    torch.testing.assert_close(recomputed.log_prob, log_prob)
+    recorded = make_batch(rollout, policy, prefs, config=config, recompute_log_prob=False)
+    np.testing.assert_array_equal(recorded.log_prob.numpy(), rollout.log_prob.reshape(2, -1))
+    raw = make_batch(rollout, policy, prefs, config=config, unscale_advantages=False)
+    assert not torch.allclose(raw.advantages, recomputed.advantages)
+    torch.testing.assert_close(raw.returns, recomputed.returns)
+
+
+def test_make_batch_rejects_bad_preferences_and_policy():
+    policy, rollout = _rollout()
+    with pytest.raises(ValueError, match="preferences"):
+        make_batch(rollout, policy, np.ones((2, 3)), config=PPOConfig())
+    with pytest.raises(ValueError, match="policy"):
+        make_batch(rollout, policy.select([0]), np.ones((1, 2)), config=PPOConfig())
+
+
+def test_batch_select_and_merge_policies():
+    k, s = 3, 4
+    batch = PPOBatch(
+        torch.randn(k, s, 5),
+        torch.randn(k, s, 2),
+        torch.randn(k, s),
+        torch.arange(k * s, dtype=torch.float32).reshape(k, s),
+        torch.randn(k, s, 2),
+    )
+    merged = batch.merge_policies()
+    assert merged.num_policies == 1
+    assert merged.num_samples == k * s
+    torch.testing.assert_close(merged.advantages[0], torch.arange(k * s, dtype=torch.float32))
+    torch.testing.assert_close(batch.select([2, 0]).advantages[0], batch.advantages[2])
+    with pytest.raises(ValueError, match="returns"):
+        PPOBatch(
+            torch.randn(k, s, 5),
+            torch.randn(k, s, 2),
+            torch.randn(k, s),
+            torch.randn(k, s),
+            torch.randn(k, s + 1, 2),
+        )
+
+
+# ---------------------------------------------------------------------------- the update
+def _random_batch(k, s, generator, obs_dim=4, act_dim=2, m=2):
+    return PPOBatch(
+        obs=torch.randn(k, s, obs_dim, generator=generator, dtype=torch.float64),
+        actions=torch.randn(k, s, act_dim, generator=generator),
+        log_prob=torch.randn(k, s, generator=generator) - 2.5,
+        advantages=torch.randn(k, s, generator=generator),
+        returns=torch.randn(k, s, m, generator=generator),
+    )
+
+
+@pytest.mark.parametrize("normalize_advantages", [True, False])
+def test_one_update_step_follows_the_autograd_gradient_of_ppo_loss(normalize_advantages):
+    # One epoch of one minibatch (order does not matter for a mean): the hand-written gradient
+    # must move the parameters exactly as Adam on autograd's gradient of ppo_loss does.
+    g = torch.Generator().manual_seed(0)
+    config = PPOConfig(
+        update_epochs=1,
+        num_minibatches=1,
+        entropy_coef=0.01,
+        max_grad_norm=1e9,
+        normalize_advantages=normalize_advantages,
+        clip_coef=0.1,
+    )
+    policy = StackedPolicy(3, 4, 2, 2, init_log_std=-0.5, generator=g)
+    policy.update_obs_normalizer(torch.randn(3, 50, 4, generator=g))
+    batch = _random_batch(3, 64, g)
+    reference = policy.copy()
+
+    ppo_update(policy, make_optimizer(policy, config), batch, config=config, learning_rate=1e-3)
+
+    x = reference.normalize_observations(batch.obs)
+    loss = ppo_loss(
+        reference, x, batch.actions, batch.log_prob, batch.advantages, batch.returns, config=config
+    )
+    grads = reference.assign_gradients(torch.autograd.grad(loss.sum(), reference.parameter_list))
+    assert grads.abs().max() > 0
+    optimizer = make_optimizer(reference, config)
+    for group in optimizer.param_groups:
+        group["lr"] = 1e-3
+    optimizer.step()
+    torch.testing.assert_close(policy.flat_parameters, reference.flat_parameters, atol=1e-6, rtol=0)
+
+
+def test_update_of_a_stack_equals_updates_of_each_policy_alone():
+    # Stacking must not mix policies: not in the forward, the gradients, the per-policy
+    # gradient clipping (active here, with different norms) or Adam's state.
+    g = torch.Generator().manual_seed(1)
+    config = PPOConfig(update_epochs=3, num_minibatches=1, max_grad_norm=0.05)
+    stack = StackedPolicy(2, 4, 2, 2, generator=g)
+    batch = _random_batch(2, 32, g)
+    batch = PPOBatch(
+        batch.obs,
+        batch.actions,
+        batch.log_prob,
+        batch.advantages * torch.tensor([[1.0], [10.0]]),
+        batch.returns,
+    )
+    alone = [stack.select([k]) for k in range(2)]
+    stats = ppo_update(
+        stack, make_optimizer(stack, config), batch, config=config, learning_rate=3e-4, generator=g
+    )
+    for k, policy in enumerate(alone):
+        ppo_update(
+            policy,
+            make_optimizer(policy, config),
+            batch.select([k]),
+            config=config,
+            learning_rate=3e-4,
+            generator=g,
+        )
+        torch.testing.assert_close(
+            stack.flat_parameters[k], policy.flat_parameters[0], atol=1e-6, rtol=0
+        )
+    assert set(stats) == {"policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction"}
+    assert all(v.shape == (2,) for v in stats.values())
+
+
+def test_update_accepts_a_batch_broadcast_from_one_policy():
+    # e.g. n copies of the meta-policy adapting on the meta-policy's own data
+    g = torch.Generator().manual_seed(4)
+    config = PPOConfig(update_epochs=1, num_minibatches=1)
+    copies = StackedPolicy(1, 4, 2, 2, generator=g).replicate(3)
+    one = _random_batch(1, 32, g)
+    shared = PPOBatch(
+        *(
+            t.expand(3, *t.shape[1:])
+            for t in (one.obs, one.actions, one.log_prob, one.advantages, one.returns)
+        )
+    )
+    ppo_update(copies, make_optimizer(copies, config), shared, config=config, learning_rate=1e-3)
+    torch.testing.assert_close(copies.flat_parameters[0], copies.flat_parameters[2])
+
+
+def test_update_rejects_foreign_optimizer_and_tiny_batches():
+    g = torch.Generator().manual_seed(2)
+    policy, other = StackedPolicy(1, 4, 2, 2), StackedPolicy(1, 4, 2, 2)
+    with pytest.raises(ValueError, match="optimizer"):
+        ppo_update(
+            policy,
+            make_optimizer(other, PPOConfig()),
+            _random_batch(1, 64, g),
+            config=PPOConfig(),
+            learning_rate=1e-3,
+        )
+    with pytest.raises(ValueError, match="too few"):
+        ppo_update(
+            policy,
+            make_optimizer(policy, PPOConfig()),
+            _random_batch(1, 40, g),
+            config=PPOConfig(),
+            learning_rate=1e-3,
+        )
+
+
+def test_optimizer_state_per_policy_round_trip_and_zero_grad_is_harmless():
+    g = torch.Generator().manual_seed(3)
+    config = PPOConfig(update_epochs=1, num_minibatches=2)
+    policy = StackedPolicy(2, 4, 2, 2, generator=g)
+    optimizer = make_optimizer(policy, config)
+    ppo_update(policy, optimizer, _random_batch(2, 16, g), config=config, learning_rate=1e-3)
+    state = optimizer_policy_state(optimizer, 1)
+    assert float(state["step"]) == 2.0
+    assert state["exp_avg"].shape == (policy.flat_parameters.shape[1],)
+    fresh_policy = policy.select([1])
+    fresh = make_optimizer(fresh_policy, config)
+    load_optimizer_policy_state(fresh, 0, state)
+    torch.testing.assert_close(optimizer_policy_state(fresh, 0)["exp_avg_sq"], state["exp_avg_sq"])
+    optimizer.zero_grad()  # detaches the gradient buffer; the next update must reattach it
+    ppo_update(policy, optimizer, _random_batch(2, 16, g), config=config, learning_rate=1e-3)
+    assert policy.policy_parameters[0].grad is not None
+    assert float(optimizer_policy_state(optimizer, 0)["step"]) == 4.0
+
+
+# ------------------------------------------------------------------------- learning smoke
+def test_ppo_learns_two_preferences_in_one_stack():
+    # Two policies in one stack, preferring objective 0 and objective 1 of the toy env (reach
+    # target 0, reach target 1). Within a few thousand steps each, the scalarised return must
+    # clearly improve and each policy must move towards its own target.
+    config = PPOConfig(steps_per_task=512, num_envs=4, num_minibatches=8)
+    prefs = np.array([[0.9, 0.1], [0.1, 0.9]])
+    g = torch.Generator().manual_seed(0)
+    policy = StackedPolicy.from_config(2, 3, 2, 2, config, generator=g)
+    optimizer = make_optimizer(policy, config)
+    collector = RolloutCollector(make_toy_vector_env(8, seed=0), 2, config=config, seed=0)
+    eval_env = make_toy_vector_env(4, seed=100)
+
+    def scalarised():
+        result = evaluate(eval_env, policy, episodes_per_policy=2, seed=1)
+        return (result.objectives * prefs).sum(1), result.objectives
+
+    before, _ = scalarised()
+    for _ in range(8):
+        rollout = collector.collect(policy, config.rollout_length)
+        batch = make_batch(rollout, policy, prefs, config=config)
+        ppo_update(policy, optimizer, batch, config=config, learning_rate=3e-4, generator=g)
+    after, objectives = scalarised()
+    assert np.all(after > before + 0.3), (before, after)
+    assert np.all(after > 0.5), after  # the best possible is about 0.83
+    assert objectives[0, 0] > objectives[1, 0] + 0.5
+    assert objectives[1, 1] > objectives[0, 1] + 0.5

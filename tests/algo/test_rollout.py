@@ -1,0 +1,194 @@
+"""RolloutCollector: layout, SAME_STEP episode ends, normalisers and reward scaling."""
+
+import numpy as np
+import pytest
+import torch
+from gymnasium.vector import AutoresetMode
+
+from pgmm.config import PPOConfig
+from pgmm.nets import StackedPolicy
+from pgmm.ppo import RunningMoments, scale_rewards
+from pgmm.rollout import RolloutCollector, _final_observations
+from tests.algo.toy_env import make_toy_vector_env
+
+
+def test_shapes_dtypes_and_step_count():
+    k, e, t = 2, 3, 7
+    collector = RolloutCollector(
+        make_toy_vector_env(k * e, reward_dim=3), k, config=PPOConfig(gamma=0.99), seed=0
+    )
+    policy = StackedPolicy(k, 3, 2, 3, generator=torch.Generator().manual_seed(0))
+    r = collector.collect(policy, t)
+    assert r.obs.shape == (k, t, e, 3)
+    assert r.final_obs.shape == (k, t, e, 3)
+    assert r.actions.shape == (k, t, e, 2)
+    assert r.actions.dtype == np.float32
+    assert r.log_prob.shape == (k, t, e)
+    assert r.values.shape == (k, t, e, 3)
+    assert r.rewards.shape == r.raw_rewards.shape == (k, t, e, 3)
+    assert r.terminated.dtype == r.truncated.dtype == bool
+    assert r.last_obs.shape == (k, e, 3)
+    assert r.num_steps == k * t * e == 42
+    assert (r.num_policies, r.rollout_length, r.envs_per_policy) == (k, t, e)
+
+
+def test_env_i_belongs_to_policy_i_div_e_and_actions_are_clipped(constant_policy):
+    # policy 0 pushes +x (mean 3, clipped to 1 by the env bounds), policy 1 pushes −x
+    collector = RolloutCollector(
+        make_toy_vector_env(4, seed=0), 2, config=PPOConfig(gamma=0.99), seed=0
+    )
+    r = collector.collect(constant_policy([[3.0, 0.0], [-1.0, 0.0]]), 5)
+    np.testing.assert_allclose(r.actions[0, ..., 0], 3.0)  # stored unclipped
+    dx = r.last_obs[..., 0] - r.obs[:, 0, :, 0]
+    np.testing.assert_allclose(dx, [[0.5, 0.5], [-0.5, -0.5]], atol=1e-6)  # 5 steps of 0.1
+
+
+def test_truncation_keeps_the_final_observation(constant_policy):
+    collector = RolloutCollector(
+        make_toy_vector_env(2, max_episode_steps=5, seed=0), 1, config=PPOConfig(gamma=0.99), seed=0
+    )
+    r = collector.collect(constant_policy([[0.0, 1.0]]), 12)
+    truncated_steps = np.flatnonzero(r.truncated[0, :, 0])
+    np.testing.assert_array_equal(truncated_steps, [4, 9])
+    assert not r.terminated.any()
+    for t in truncated_steps:
+        assert r.final_obs[0, t, 0, 2] == 1.0  # time feature of the episode's last observation
+        np.testing.assert_allclose(r.final_obs[0, t, 0, 1] - r.obs[0, t, 0, 1], 0.1, atol=1e-9)
+        assert r.obs[0, t + 1, 0, 2] == 0.0  # the next step starts a new episode
+    assert np.all(r.final_obs[0, [0, 1, 2, 3, 5]] == 0.0)
+
+
+def test_next_values_bootstrap_truncations_and_not_terminations():
+    env = make_toy_vector_env(4, max_episode_steps=5, arena=0.3, seed=2)
+    collector = RolloutCollector(env, 2, config=PPOConfig(), seed=2)
+    policy = StackedPolicy(2, 3, 2, 2, generator=torch.Generator().manual_seed(2))
+    with torch.no_grad():
+        policy.actor_b2[0, 0, 0] = 2.0  # policy 0 leaves the arena, policy 1 meets time limits
+    r = collector.collect(policy, 16, update_normalizers=False)  # a fixed critic
+    assert r.terminated[0].any()
+    assert r.truncated[1].any()
+    shifted = np.concatenate([r.values[:, 1:], policy.values_numpy(r.last_obs)[:, None]], 1)
+    running = ~r.dones
+    np.testing.assert_allclose(r.next_values[running], shifted[running], rtol=1e-6)
+    final = np.stack([policy.values_numpy(r.final_obs[:, t]) for t in range(16)], axis=1)
+    np.testing.assert_allclose(r.next_values[r.truncated], final[r.truncated], rtol=1e-6)
+    assert np.all(r.next_values[r.terminated] == 0.0)
+
+
+def test_termination_and_episode_returns(constant_policy):
+    # arena 0.25: pushing +0.1 per step from |x| ≤ 0.1 leaves it within 2 to 4 steps
+    collector = RolloutCollector(
+        make_toy_vector_env(1, arena=0.25, seed=0), 1, config=PPOConfig(gamma=0.99), seed=0
+    )
+    r = collector.collect(constant_policy([[1.0, 0.0]]), 12)
+    ends = np.flatnonzero(r.terminated[0, :, 0])
+    assert len(ends) >= 3
+    assert not r.truncated.any()
+    assert np.all(r.final_obs[0, ends, 0, 0] > 0.25)
+    # each episode started inside the rollout: its return is the sum of its raw rewards
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    expected = [r.raw_rewards[0, a : b + 1, 0].sum(0) for a, b in zip(starts, ends, strict=True)]
+    np.testing.assert_allclose(r.episode_returns[0], expected)
+    np.testing.assert_array_equal(r.episode_lengths[0], ends - starts + 1)
+    assert set(r.episode_lengths[0]) <= {2, 3, 4}
+
+
+def test_rewards_are_scaled_like_the_pure_scaler_and_moments_update():
+    k, e, t = 2, 2, 9
+    collector = RolloutCollector(
+        make_toy_vector_env(k * e, max_episode_steps=4, seed=1),
+        k,
+        config=PPOConfig(gamma=0.9),
+        seed=1,
+    )
+    policy = StackedPolicy(k, 3, 2, 2, generator=torch.Generator().manual_seed(1))
+    r = collector.collect(policy, t)
+    moments = RunningMoments(np.zeros((k, 2)), np.ones((k, 2)), np.full(k, 1e-4))
+    returns = np.zeros((k, e, 2))
+    for step in range(t):
+        done = r.terminated[:, step] | r.truncated[:, step]
+        out = scale_rewards(r.raw_rewards[:, step], returns, done, moments, gamma=0.9)
+        np.testing.assert_allclose(r.rewards[:, step], out.rewards, rtol=1e-6)
+        returns, moments = out.returns, out.moments
+    np.testing.assert_allclose(policy.ret_var.numpy(), moments.var)
+    np.testing.assert_allclose(policy.ret_count.numpy(), moments.count)
+    # observation moments absorbed exactly the observations acted on
+    np.testing.assert_allclose(policy.obs_count.numpy(), t * e + 1e-4)
+    flat = r.obs.reshape(k, t * e, 3)
+    np.testing.assert_allclose(policy.obs_mean.numpy(), flat.mean(1), rtol=1e-3, atol=1e-4)
+
+
+def test_no_normaliser_updates_and_no_scaling():
+    collector = RolloutCollector(
+        make_toy_vector_env(2, seed=0), 1, config=PPOConfig(gamma=0.9, scale_rewards=False), seed=0
+    )
+    policy = StackedPolicy(1, 3, 2, 2)
+    before = {name: buf.clone() for name, buf in policy.named_buffers()}
+    r = collector.collect(policy, 6, update_normalizers=False)
+    for name, buf in policy.named_buffers():
+        torch.testing.assert_close(buf, before[name])
+    np.testing.assert_allclose(r.rewards, r.raw_rewards, rtol=1e-6)
+
+
+def test_episodes_carry_over_between_calls_and_stacks_can_change(constant_policy):
+    collector = RolloutCollector(
+        make_toy_vector_env(2, max_episode_steps=6, seed=0), 1, config=PPOConfig(gamma=0.9), seed=0
+    )
+    first = collector.collect(constant_policy([[0.0, 1.0]]), 4)
+    second = collector.collect(constant_policy([[1.0, 0.0]]), 4)
+    np.testing.assert_array_equal(second.obs[:, 0], first.last_obs)
+    assert second.truncated[0, 1].all()  # step 6 of the episode
+    assert list(second.episode_lengths[0]) == [6, 6]
+    assert len(first.episode_returns[0]) == 0
+
+
+def test_same_seeds_same_rollouts():
+    def run():
+        collector = RolloutCollector(
+            make_toy_vector_env(4, seed=3), 2, config=PPOConfig(gamma=0.9), seed=3
+        )
+        policy = StackedPolicy(2, 3, 2, 2, generator=torch.Generator().manual_seed(3))
+        return collector.collect(policy, 20)
+
+    a, b = run(), run()
+    np.testing.assert_array_equal(a.actions, b.actions)
+    np.testing.assert_array_equal(a.rewards, b.rewards)
+
+
+def test_rollout_select_and_replicate():
+    collector = RolloutCollector(
+        make_toy_vector_env(4, seed=0), 2, config=PPOConfig(gamma=0.9), seed=0
+    )
+    r = collector.collect(StackedPolicy(2, 3, 2, 2), 11)
+    rep = r.replicate(3)
+    assert rep.num_policies == 6
+    assert rep.num_steps == r.num_steps
+    np.testing.assert_array_equal(rep.obs[4], r.obs[1])
+    assert len(rep.episode_returns) == 6
+    np.testing.assert_array_equal(r.select([1]).actions[0], r.actions[1])
+
+
+def test_gymnasium_object_array_final_obs():
+    final = np.full(3, None, dtype=object)
+    final[2] = np.array([1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(
+        _final_observations({"final_obs": final}, np.array([2]), 3), [[1.0, 2.0, 3.0]]
+    )
+    with pytest.raises(RuntimeError, match="SAME_STEP"):
+        _final_observations({}, np.array([0]), 3)
+
+
+def test_bad_arguments_are_named():
+    env = make_toy_vector_env(4)
+    with pytest.raises(ValueError, match="divisible"):
+        RolloutCollector(env, 3, config=PPOConfig(gamma=0.9))
+    collector = RolloutCollector(env, 2, config=PPOConfig(gamma=0.9))
+    with pytest.raises(ValueError, match="policy"):
+        collector.collect(StackedPolicy(1, 3, 2, 2), 5)
+    with pytest.raises(ValueError, match="policy"):
+        collector.collect(StackedPolicy(2, 4, 2, 2), 5)
+    with pytest.raises(ValueError, match="num_steps_per_env"):
+        collector.collect(StackedPolicy(2, 3, 2, 2), 0)
+    env.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        RolloutCollector(env, 2, config=PPOConfig(gamma=0.9))

@@ -1,0 +1,154 @@
+"""End to end: every algorithm through the trainer on the toy env; run folders; resume; NaN."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+import mo_metrics
+from pgmm.config import (
+    MetaMORLConfig,
+    MOEADConfig,
+    PGMetaMORLConfig,
+    PPOConfig,
+    RAConfig,
+    RunConfig,
+)
+from pgmm.runs import RunFolder
+from pgmm.trainer import Settings, train
+from pgmm.workbench import TrainingDivergedError
+
+TINY_PPO = PPOConfig(steps_per_task=64, num_envs=2, update_epochs=2, num_minibatches=2)
+
+ALGORITHMS = {
+    "pg-meta-morl": PGMetaMORLConfig(num_tasks=3, augment_preferences=2, candidates=8),
+    "ra": RAConfig(num_tasks=3),
+    "moead": MOEADConfig(num_tasks=3, neighbourhood=2, share_interval=1),
+    "meta-morl": MetaMORLConfig(num_tasks=3, finetune_tasks=3, finetune_fraction=0.4),
+}
+
+
+def settings(algo: str, *, total_steps: int = 1536, seed: int = 0, env: str = "mo-ToyPointMass-v0"):
+    return Settings(
+        algo=algo,
+        run=RunConfig(env_id=env, total_steps=total_steps, seed=seed),
+        ppo=TINY_PPO,
+        algorithm=ALGORITHMS[algo],
+    )
+
+
+def assert_valid_archive(archive):
+    points = archive.objectives
+    assert len(points) >= 1
+    assert mo_metrics.is_nondominated(points).all()
+
+
+@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
+def test_algorithm_runs_within_the_exact_budget(algo):
+    result = train(settings(algo), None, progress="none")
+    assert_valid_archive(result.archive)
+    assert 0 < result.learning_steps <= 1536
+    # every learning step is accounted for by the iterations' rollouts
+    assert result.metrics[-1]["learning_steps"] == result.learning_steps
+    assert result.learning_steps % TINY_PPO.steps_per_task == 0
+    assert result.eval_steps > 0
+    steps = [row["learning_steps"] for row in result.metrics]
+    assert steps == sorted(steps)
+    if algo in ("pg-meta-morl", "meta-morl"):
+        assert result.meta_policy_state is not None
+    else:
+        assert result.meta_policy_state is None
+
+
+def test_pg_meta_morl_iteration_cost_is_d_plus_n_rollouts():
+    result = train(settings("pg-meta-morl", total_steps=4 * 256 + 100), None, progress="none")
+    # (1 + n) * steps_per_task = 4 * 64 = 256 per iteration; 4 iterations fit in the budget
+    assert result.learning_steps == 4 * 256
+    assert [row["learning_steps"] for row in result.metrics] == [256, 512, 768, 1024]
+
+
+def test_budget_smaller_than_one_iteration_is_refused():
+    with pytest.raises(ValueError, match="--total-steps: 100 is less than one iteration"):
+        train(settings("ra", total_steps=100), None, progress="none")
+
+
+def test_three_objectives():
+    result = train(settings("pg-meta-morl", env="mo-ToyPointMass3-v0"), None, progress="none")
+    assert result.archive.objectives.shape[1] == 3
+    assert_valid_archive(result.archive)
+
+
+def _archive_key(archive):
+    return [
+        (e.objectives.tolist(), e.preference.tolist(), e.step, e.origin) for e in archive.entries
+    ]
+
+
+@pytest.mark.parametrize("algo", ["pg-meta-morl", "moead"])
+def test_same_seed_same_archive_and_another_seed_differs(algo):
+    a = train(settings(algo), None, progress="none")
+    b = train(settings(algo), None, progress="none")
+    c = train(settings(algo, seed=1), None, progress="none")
+    assert _archive_key(a.archive) == _archive_key(b.archive)
+    assert _archive_key(a.archive) != _archive_key(c.archive)
+
+
+def test_run_folder_contents(tmp_path):
+    out = tmp_path / "run"
+    result = train(settings("pg-meta-morl"), out, progress="none")
+    config = json.loads((out / "config.json").read_text())
+    assert config["config"]["algo"] == "pg-meta-morl"
+    assert config["config"]["run"]["env_id"] == "mo-ToyPointMass-v0"
+    assert "torch" in config["versions"]
+    rows = RunFolder(out).load_metrics()
+    assert len(rows) == len(result.metrics)
+    assert {"hypervolume", "sparsity", "archive_size", "eval_steps"} <= set(rows[0])
+    archive = json.loads((out / "archive.json").read_text())
+    assert len(archive["entries"]) == len(result.archive)
+    policies = torch.load(out / "policies.pt", weights_only=True)
+    assert len(policies["archive"]) == len(result.archive)
+    assert set(policies["meta"]) >= {"actor_w0", "log_std", "obs_mean"}
+    checkpoint = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert checkpoint["iteration"] == result.metrics[-1]["iteration"]
+
+
+@pytest.mark.parametrize("algo", ["pg-meta-morl", "meta-morl", "moead"])
+def test_resume_ends_like_an_uninterrupted_run(tmp_path, algo):
+    whole = train(settings(algo), tmp_path / "whole", progress="none")
+    train(settings(algo), tmp_path / "cut", progress="none", max_iterations=2)
+    # simulate a kill during iteration 3: a stray temporary file must not matter
+    (tmp_path / "cut" / ".checkpoint.pt.123.tmp").write_bytes(b"partial")
+    resumed = train(settings(algo), tmp_path / "cut", resume=True, progress="none")
+    assert _archive_key(resumed.archive) == _archive_key(whole.archive)
+    assert resumed.learning_steps == whole.learning_steps
+    assert len(resumed.metrics) == len(whole.metrics)
+
+
+def test_existing_run_folder_is_not_overwritten(tmp_path):
+    train(settings("ra"), tmp_path / "run", progress="none")
+    with pytest.raises(ValueError, match="already holds a run"):
+        train(settings("ra"), tmp_path / "run", progress="none")
+
+
+def test_nan_rewards_stop_the_run_and_keep_the_last_checkpoint(tmp_path):
+    out = tmp_path / "run"
+    bad = settings("ra", env="mo-ToyNaN-v0", total_steps=4 * 192)
+    with pytest.raises(TrainingDivergedError, match=r"(rollout|evaluation).* non-finite"):
+        train(bad, out, progress="none")
+    checkpoint = RunFolder(out).load_checkpoint()
+    assert checkpoint["iteration"] >= 1  # the iterations before the NaN were saved intact
+    archive = json.loads((out / "archive.json").read_text())
+    assert all(np.isfinite(e["objectives"]).all() for e in archive["entries"])
+
+
+def test_log_progress_prints_one_line_per_iteration(capsys):
+    import sys
+
+    train(settings("ra"), None, progress="log", stream=sys.stdout)
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("iteration")]
+    assert len(lines) == 1536 // (3 * 64)
+    assert "HV" in lines[0]
+    assert "archive" in lines[0]
