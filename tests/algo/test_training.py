@@ -9,6 +9,8 @@ import pytest
 import torch
 
 import mo_metrics
+from pgmm.algorithms.nsga2 import NSGA2Config
+from pgmm.algorithms.pgmorl import PGMORLConfig
 from pgmm.config import (
     MetaMORLConfig,
     MOEADConfig,
@@ -28,6 +30,8 @@ ALGORITHMS = {
     "ra": RAConfig(num_tasks=3),
     "moead": MOEADConfig(num_tasks=3, neighbourhood=2, share_interval=1),
     "meta-morl": MetaMORLConfig(num_tasks=3, finetune_tasks=3, finetune_fraction=0.4),
+    "pgmorl": PGMORLConfig(num_tasks=3, warmup_steps=128, update_steps=128),
+    "nsga2": NSGA2Config(population_size=3, refine_steps=128),
 }
 
 
@@ -115,7 +119,7 @@ def test_run_folder_contents(tmp_path):
     assert checkpoint["iteration"] == result.metrics[-1]["iteration"]
 
 
-@pytest.mark.parametrize("algo", ["pg-meta-morl", "meta-morl", "moead"])
+@pytest.mark.parametrize("algo", ["pg-meta-morl", "meta-morl", "moead", "pgmorl", "nsga2"])
 def test_resume_ends_like_an_uninterrupted_run(tmp_path, algo):
     whole = train(settings(algo), tmp_path / "whole", progress="none")
     train(settings(algo), tmp_path / "cut", progress="none", max_iterations=2)

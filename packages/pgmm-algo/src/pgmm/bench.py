@@ -74,6 +74,7 @@ class Preset:
     ppo: dict[str, Any]
     adaptation_preferences: int
     adaptation_iterations: int
+    algorithm_configs: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
 
 
 PRESETS = {
@@ -95,6 +96,12 @@ PRESETS = {
         ppo={"steps_per_task": 1024, "num_minibatches": 16},
         adaptation_preferences=30,
         adaptation_iterations=5,
+        # PGMORL's and NSGA-II's schedules are in env steps per policy; shrink them with the
+        # budget (40k steps per policy) so that both get past their first stage.
+        algorithm_configs={
+            "pgmorl": {"warmup_steps": 8192, "update_steps": 4096},
+            "nsga2": {"refine_steps": 4096},
+        },
     ),
 }
 
@@ -162,6 +169,11 @@ def make_plan(
         }
     else:
         raise ValueError("--total-steps: required without --preset")
+    configs = {}
+    if base is not None:
+        for name, values in base.algorithm_configs.items():
+            configs[name] = algorithm_spec(name).config_class(**values)
+    configs.update(algorithm_configs or {})
     ppo_kwargs = dict(base.ppo) if base else {}
     ppo_kwargs.update(ppo_overrides or {})
     return BenchPlan(
@@ -173,7 +185,7 @@ def make_plan(
         adaptation_preferences=adaptation_preferences
         or (base.adaptation_preferences if base else 30),
         adaptation_iterations=adaptation_iterations or (base.adaptation_iterations if base else 15),
-        algorithm_configs=dict(algorithm_configs or {}),
+        algorithm_configs=configs,
     )
 
 

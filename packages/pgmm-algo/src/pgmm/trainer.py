@@ -58,7 +58,9 @@ class AlgorithmSpec:
 def _algorithms() -> dict[str, AlgorithmSpec]:
     from pgmm.algorithms.meta_morl import MetaMORL
     from pgmm.algorithms.moead import MOEAD
+    from pgmm.algorithms.nsga2 import NSGA2, NSGA2Config
     from pgmm.algorithms.pg_meta_morl import PGMetaMORL
+    from pgmm.algorithms.pgmorl import PGMORL, PGMORLConfig
     from pgmm.algorithms.ra import RadialAlgorithm
 
     return {
@@ -66,6 +68,8 @@ def _algorithms() -> dict[str, AlgorithmSpec]:
         "ra": AlgorithmSpec(RAConfig, RadialAlgorithm),
         "moead": AlgorithmSpec(MOEADConfig, MOEAD),
         "meta-morl": AlgorithmSpec(MetaMORLConfig, MetaMORL),
+        "pgmorl": AlgorithmSpec(PGMORLConfig, PGMORL),
+        "nsga2": AlgorithmSpec(NSGA2Config, NSGA2),
     }
 
 
