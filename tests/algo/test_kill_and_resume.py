@@ -1,0 +1,61 @@
+"""A run killed with SIGKILL loses at most one iteration and resumes to the same archive."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from pgmm.runs import RunFolder
+
+ARGS = [
+    "--env", "mo-HalfCheetah-v2", "--total-steps", "4096", "--seed", "5", "--quiet",
+    "--steps-per-task", "64", "--num-envs", "2", "--update-epochs", "1",
+    "--num-minibatches", "2", "--num-tasks", "3", "--candidates", "8",
+    "--augment-preferences", "2",
+]  # fmt: skip
+
+
+def _pgmm(*argv: str) -> list[str]:
+    return [sys.executable, "-m", "pgmm", *argv]
+
+
+def _archive(folder):
+    record = json.loads((folder / "archive.json").read_text())
+    return [(e["objectives"], e["preference"], e["step"]) for e in record["entries"]]
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs SIGKILL")
+def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path):
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    subprocess.run(_pgmm("train", "--out", str(whole), *ARGS), check=True, capture_output=True)
+
+    proc = subprocess.Popen(
+        _pgmm("train", "--out", str(cut), *ARGS),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 120
+    checkpoint = cut / "checkpoint.pt"
+    while time.monotonic() < deadline and proc.poll() is None:
+        if checkpoint.exists() and RunFolder(cut).load_checkpoint()["iteration"] >= 2:
+            break
+        time.sleep(0.02)
+    killed_at = None
+    if proc.poll() is None:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        killed_at = RunFolder(cut).load_checkpoint()["iteration"]
+    # the files left behind are a consistent earlier iteration
+    assert len(RunFolder(cut).load_metrics()) == RunFolder(cut).load_checkpoint()["iteration"]
+
+    subprocess.run(_pgmm("train", "--resume", str(cut), "--quiet"), check=True, capture_output=True)
+    assert _archive(cut) == _archive(whole)
+    assert RunFolder(cut).load_metrics()[-1]["learning_steps"] == 4096
+    if killed_at is not None:
+        assert killed_at < 16  # the kill happened before the end: the resume did real work
