@@ -156,3 +156,33 @@ def test_log_progress_prints_one_line_per_iteration(capsys):
     assert len(lines) == 1536 // (3 * 64)
     assert "HV" in lines[0]
     assert "archive" in lines[0]
+
+
+def test_moead_neighbourhoods_and_adoptions_by_hand():
+    from pgmm.algorithms.moead import adoptions, neighbourhoods
+
+    weights = np.array([[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]])
+    hoods = neighbourhoods(weights, 2)
+    assert hoods.tolist() == [[0, 1], [1, 0], [2, 1]]
+    objectives = np.array([[1.0, 0.0], [3.0, 3.0], [0.0, 2.0]])
+    # weighted sums: sub-problem 0 prefers policy 1 (3 > 1); 1 keeps itself; 2 prefers 1 (3 > 2)
+    chosen = adoptions(objectives, weights, hoods, kind="weighted-sum", ideal=objectives.max(0))
+    assert chosen.tolist() == [1, 1, 1]
+
+
+def test_moead_adoption_copies_weights_and_adam_state():
+    from pgmm.algorithms.moead import MOEAD
+    from pgmm.ppo import optimizer_policy_state
+    from pgmm.workbench import Workbench
+
+    bench = Workbench(RunConfig(env_id="mo-ToyPointMass-v0", total_steps=10_000), TINY_PPO)
+    algo = MOEAD(bench, MOEADConfig(num_tasks=3, neighbourhood=2, share_interval=100))
+    algo.iterate()
+    algo._adopt(np.array([1, 1, 2]))
+    state0, state1 = algo.policy.policy_state(0), algo.policy.policy_state(1)
+    assert all(torch.equal(state0[k], state1[k]) for k in state0)
+    adam0 = optimizer_policy_state(algo.optimizer, 0)
+    adam1 = optimizer_policy_state(algo.optimizer, 1)
+    assert torch.equal(adam0["exp_avg"], adam1["exp_avg"])
+    assert algo.adopted == 1
+    bench.close()

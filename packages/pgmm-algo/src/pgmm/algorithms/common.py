@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import torch
 
 from pgmm.archive import ArchiveEntry, ParetoArchive
 from pgmm.nets import StackedPolicy
@@ -48,3 +49,23 @@ def archive_state(archive: ParetoArchive) -> dict[str, Any]:
 def restore_archive(record: dict[str, Any], policies: Sequence[Any] | None = None) -> ParetoArchive:
     """Rebuild an archive from its JSON record, re-attaching policy states if given."""
     return ParetoArchive.from_json_dict(record, policy_states=policies)
+
+
+def train_and_archive(
+    bench: Workbench,
+    policy: StackedPolicy,
+    optimizer: torch.optim.Optimizer,
+    preferences: np.ndarray,
+    archive: ParetoArchive,
+    *,
+    iteration: int,
+    origin: str,
+) -> np.ndarray:
+    """One PPO iteration of each stacked policy on its own preference, then evaluate each and
+    offer it to the archive. Returns the objective vectors [K, m]."""
+    bench.ppo_iteration(policy, optimizer, preferences, where=origin)
+    objectives = bench.evaluate(policy)
+    archive.add(
+        archive_entries(bench, policy, preferences, objectives, iteration=iteration, origin=origin)
+    )
+    return objectives

@@ -15,11 +15,15 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 import torch
 
 import mo_metrics
-from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.algorithms.common import (
+    archive_entries,
+    archive_state,
+    restore_archive,
+    train_and_archive,
+)
 from pgmm.algorithms.meta_rl import adapt_to_tasks, meta_update
 from pgmm.archive import ParetoArchive
 from pgmm.config import MetaMORLConfig
@@ -64,10 +68,7 @@ class MetaMORL:
                 bench.reward_dim, self.config.num_tasks, rng=bench.rng
             )
             tasks = adapt_to_tasks(
-                bench,
-                self.meta,
-                torch.as_tensor(weights, dtype=torch.float32),
-                adaptation_updates=self.config.adaptation_updates,
+                bench, self.meta, weights, adaptation_updates=self.config.adaptation_updates
             )
             objectives = bench.evaluate(tasks.policy)
             self.archive.add(
@@ -88,23 +89,14 @@ class MetaMORL:
                 self.finetune = self.meta.replicate(self.config.finetune_tasks)
                 self.finetune_optimizer = bench.new_optimizer(self.finetune)
             assert self.finetune_optimizer is not None
-            weights = self.finetune_preferences
-            bench.ppo_iteration(
+            train_and_archive(
+                bench,
                 self.finetune,
                 self.finetune_optimizer,
-                torch.as_tensor(weights, dtype=torch.float32),
-                where="Meta-MORL fine-tuning",
-            )
-            objectives = bench.evaluate(self.finetune)
-            self.archive.add(
-                archive_entries(
-                    bench,
-                    self.finetune,
-                    weights,
-                    objectives,
-                    iteration=self.iteration,
-                    origin="fine-tuned",
-                )
+                self.finetune_preferences,
+                self.archive,
+                iteration=self.iteration,
+                origin="fine-tuned",
             )
         self.iteration += 1
 
@@ -136,4 +128,3 @@ class MetaMORL:
             self.finetune.load_state_dict(state["finetune"]["policy"])
             self.finetune_optimizer = self.bench.new_optimizer(self.finetune)
             self.finetune_optimizer.load_state_dict(state["finetune"]["optimizer"])
-        self.finetune_preferences = np.asarray(self.finetune_preferences)

@@ -22,9 +22,10 @@ import numpy as np
 import torch
 
 import mo_metrics
-from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import MOEADConfig
+from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
 from pgmm.workbench import Workbench
 
 
@@ -81,20 +82,16 @@ class MOEAD:
         return self.config.num_tasks * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
-        weights = torch.as_tensor(self.preferences, dtype=torch.float32)
-        self.bench.ppo_iteration(self.policy, self.optimizer, weights, where="MOEA/D")
-        objectives = self.bench.evaluate(self.policy)
-        self.ideal = np.maximum(self.ideal, objectives.max(axis=0))
-        self.archive.add(
-            archive_entries(
-                self.bench,
-                self.policy,
-                self.preferences,
-                objectives,
-                iteration=self.iteration,
-                origin="moead",
-            )
+        objectives = train_and_archive(
+            self.bench,
+            self.policy,
+            self.optimizer,
+            self.preferences,
+            self.archive,
+            iteration=self.iteration,
+            origin="moead",
         )
+        self.ideal = np.maximum(self.ideal, objectives.max(axis=0))
         self.iteration += 1
         if self.iteration % self.config.share_interval == 0:
             chosen = adoptions(
@@ -107,24 +104,14 @@ class MOEAD:
             self._adopt(chosen)
 
     def _adopt(self, chosen: np.ndarray) -> None:
+        """Sub-problem i takes over policy chosen[i]: weights, normalisers and Adam state."""
         moved = np.flatnonzero(chosen != np.arange(len(chosen)))
-        if len(moved) == 0:
-            return
-        snapshot = [self.policy.policy_state(int(j)) for j in chosen[moved]]
-        source = torch.as_tensor(chosen[moved])
-        target = torch.as_tensor(moved)
-        for i, state in zip(moved, snapshot, strict=True):
-            self.policy.load_policy_state(int(i), state)
-        # Adam moments are per row of each stacked parameter: copy them with the weights.
-        for group in self.optimizer.param_groups:
-            for param in group["params"]:
-                for value in self.optimizer.state.get(param, {}).values():
-                    if (
-                        isinstance(value, torch.Tensor)
-                        and value.ndim
-                        and value.shape[0] == len(chosen)
-                    ):
-                        value[target] = value[source].clone()
+        # snapshot first, so that adoptions of one round do not chain
+        policies = [self.policy.policy_state(int(j)) for j in chosen[moved]]
+        adam = [optimizer_policy_state(self.optimizer, int(j)) for j in chosen[moved]]
+        for i, policy_state, adam_state in zip(moved, policies, adam, strict=True):
+            self.policy.load_policy_state(int(i), policy_state)
+            load_optimizer_policy_state(self.optimizer, int(i), adam_state)
         self.adopted += len(moved)
 
     def meta_policy_state(self) -> None:

@@ -9,11 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-import torch
-
 import mo_metrics
-from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import RAConfig
 from pgmm.workbench import Workbench
@@ -35,18 +32,14 @@ class RadialAlgorithm:
         return self.config.num_tasks * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
-        weights = torch.as_tensor(self.preferences, dtype=torch.float32)
-        self.bench.ppo_iteration(self.policy, self.optimizer, weights, where="RA")
-        objectives = self.bench.evaluate(self.policy)
-        self.archive.add(
-            archive_entries(
-                self.bench,
-                self.policy,
-                self.preferences,
-                objectives,
-                iteration=self.iteration,
-                origin="ra",
-            )
+        train_and_archive(
+            self.bench,
+            self.policy,
+            self.optimizer,
+            self.preferences,
+            self.archive,
+            iteration=self.iteration,
+            origin="ra",
         )
         self.iteration += 1
 
@@ -66,4 +59,3 @@ class RadialAlgorithm:
         self.policy.load_state_dict(state["policy"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.archive = restore_archive(**state["archive"])
-        self.preferences = np.asarray(self.preferences)
