@@ -4,9 +4,10 @@ Run: python benchmarks/metrics.py [--budget SECONDS]
 
 Prints one table row per case with the best-of-repeats time per call and the ratio to moocore
 next to its target. Inputs are random non-dominated fronts on the positive unit sphere (a
-concave front, maximised, reference point at the origin) for the hypervolume, and uniform random
-points in the unit cube for the non-dominance filter. Every result is checked against moocore
-before it is timed. This is a report, not a test: numbers depend on the machine and its load.
+concave front, maximised, reference point at the origin) for the hypervolume and its
+contributions, and uniform random points in the unit cube for the non-dominance filter. Every
+result is checked against moocore before it is timed. This is a report, not a test: numbers
+depend on the machine and its load.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ HV_CASES = [
     (5, 200, 50),
 ]
 ND_CASES = [(2, 10000, 3), (3, 10000, 3)]
+CONTRIBUTION_CASES = [(3, 500, None), (4, 200, None), (5, 100, None)]
 
 
 def sphere_front(rng: np.random.Generator, n: int, m: int) -> np.ndarray:
@@ -111,6 +113,21 @@ def main() -> None:
                 lambda f=-points, s=sorter: s.do(f, only_non_dominated_front=True), args.budget
             )
         row(f"is_nondominated {m}-D", n, ours, theirs, pymoo, target)
+    for m, n, target in CONTRIBUTION_CASES:  # on a front moocore's definition is ours
+        points = sphere_front(rng, n, m)
+        ref = np.zeros(m)
+        expected = moocore.hv_contributions(points, ref=ref, maximise=True)
+        got = mo_metrics.hypervolume_contributions(points, ref=ref)
+        scale = 1e-9 * moocore.hypervolume(points, ref=ref, maximise=True)
+        assert np.allclose(got, expected, rtol=1e-9, atol=scale), (m, n)
+        ours = seconds_per_call(
+            lambda p=points, r=ref: mo_metrics.hypervolume_contributions(p, ref=r), args.budget
+        )
+        theirs = seconds_per_call(
+            lambda p=points, r=ref: moocore.hv_contributions(p, ref=r, maximise=True),
+            args.budget,
+        )
+        row(f"hv_contributions {m}-D", n, ours, theirs, None, target)
     if PymooHV is not None:
         print(
             "note: pymoo's HV indicator delegates to moocore; its column is moocore plus overhead"

@@ -21,8 +21,8 @@ def simplex_front(rng, n, m):
     return rng.dirichlet(np.ones(m), size=n)
 
 
-# Sizes keep m >= 5 quick: our exact algorithm there is far slower than moocore's C code.
-SIZES = {2: 500, 3: 300, 4: 120, 5: 50, 6: 25}
+# Sizes keep the tests quick (well past the dense-grid cut-off for m >= 4).
+SIZES = {2: 500, 3: 300, 4: 200, 5: 120, 6: 50, 7: 25}
 
 
 @pytest.mark.parametrize("m", sorted(SIZES))
@@ -62,7 +62,7 @@ def test_hypervolume_mixed_directions(m):
     assert ours == pytest.approx(theirs, rel=RTOL)
 
 
-@pytest.mark.parametrize(("m", "n"), [(2, 300), (3, 80), (4, 40), (5, 15)])
+@pytest.mark.parametrize(("m", "n"), [(2, 300), (3, 300), (4, 120), (5, 60), (6, 30)])
 def test_contributions_on_random_fronts(m, n):
     # On a front (no dominated points) our definition and moocore's coincide.
     rng = np.random.default_rng(400 + m)

@@ -8,14 +8,13 @@ every objective are kept. The algorithm depends on the number of objectives m:
   lists (bisect), O(n log n); every point adds its exclusive area times its remaining depth.
 - m >= 4, tiny sets (a full grid of at most 8000 cells): a dense grid over m-1 objectives, no
   Python loop over points.
-- m >= 4, grid sweep: a sweep over the last objective over a grid on the first m-2 objectives;
-  each cell holds the lowest objective m-2 of the swept points that dominate it, so a point's
-  exclusive (m-1)-D volume is a vectorised sum over the box of cells it improves. Used for
-  m = 4 up to 2000 points (O(n^3) time worst case, n^2 floats), and for m >= 5 while n^(m-2)
-  stays small.
-- otherwise slicing along the last objective (the sort-by-last-objective form of WFG): the
-  exclusive (m-1)-D volume of each point against the points before it is its box minus the
-  hypervolume of their limit set, recursing into the cases above.
+- m >= 4 otherwise: exclusive volumes against limit sets (the WFG identity), computed for all
+  points of a recursion level at once in flat numpy arrays, with two cheap reductions that keep
+  the limit sets of fronts tiny (see :mod:`mo_metrics._limit_sets`). O(n^2) pairs at the top
+  level; the deeper levels depend on the data, exponentially in m in the worst case.
+
+Exclusive contributions for m >= 3 use the same machinery: each point's box against the limit
+set of all other points, every point at once.
 """
 
 from __future__ import annotations
@@ -25,20 +24,14 @@ from bisect import bisect_right
 import numpy as np
 from numpy.typing import ArrayLike
 
+from mo_metrics._limit_sets import limit_set_contributions, limit_set_hypervolume
 from mo_metrics._validation import as_maximise, as_points, as_ref, to_minimisation
 from mo_metrics.dominance import duplicated_rows, nondominated_mask, prune_dominated
 
 __all__ = ["hypervolume", "hypervolume_contributions"]
 
-# Max booleans per temporary matrix in the grid-sweep pre-pass (keeps memory flat for large n).
-_PAIR_BLOCK_ELEMENTS = 1 << 20
 # Sets whose full grid over m-1 objectives has at most this many cells use the dense method.
 _DENSE_GRID_CELLS = 8000
-# The grid sweep holds n^(m-2) floats. For m = 4 it wins up to where memory says stop (2000
-# points); for m >= 5 the boxes it touches grow fast and slicing is quicker beyond ~2^19 cells.
-_GRID_MAX_CELLS_4D = 4_000_000
-_GRID_MAX_CELLS = 1 << 19
-_PRUNE_ONLY_MAX_POINTS = 256
 
 
 def hypervolume(
@@ -78,7 +71,9 @@ def hypervolume(
 
     Notes
     -----
-    O(n log n) for m <= 3; see the module docstring for m >= 4.
+    O(n log n) for m <= 3. For m >= 4: exclusive volumes against limit sets (the WFG identity),
+    every point of a recursion level at once, O(n^2) pairs at the top level (see the module
+    docstring).
 
     Examples
     --------
@@ -139,8 +134,8 @@ def hypervolume_contributions(
 
     O(n log n) for m <= 2 (a vectorised formula over the sorted front). For m >= 3 each
     contribution is the point's box minus the hypervolume of its limit set ``max(q, p)`` over
-    the other points that can overlap it: one hypervolume per front point (O(n^2 log n) for
-    m = 3), free of the cancellation in ``hypervolume(P) - hypervolume(P without p)``.
+    the other points, computed for all points at once (O(n^2) pairs, then tiny limit sets on
+    typical fronts), free of the cancellation in ``hypervolume(P) - hypervolume(P without p)``.
 
     Examples
     --------
@@ -202,18 +197,16 @@ def hypervolume_min(X: np.ndarray, ref: np.ndarray) -> float:
     if m == 3:
         return _hv3d(X, ref)
     if n ** (m - 1) > _DENSE_GRID_CELLS:
-        # The grid sweep gives dominated rows an empty box, so for a few hundred 4-D rows that
-        # a cheap partial filter finds nothing to remove from (typically a front), the exact
-        # filter is skipped. Otherwise it pays for itself: the grid has n^(m-2) cells.
-        keep = prune_dominated(X) if m == 4 and n <= _PRUNE_ONLY_MAX_POINTS else None
-        if keep is None or len(keep) < n:
+        # Dominated rows are harmless but cost pairs. A cheap pass by a few strong rows removes
+        # nothing from a front, and then the exact filter is skipped; otherwise it pays off.
+        keep = prune_dominated(X)
+        if len(keep) < n:
+            X = X[keep]
             X = X[nondominated_mask(X)]
-        n = len(X)
+            n = len(X)
     if n ** (m - 1) <= _DENSE_GRID_CELLS:
         return _hv_dense(X, ref)
-    if n ** (m - 2) <= (_GRID_MAX_CELLS_4D if m == 4 else _GRID_MAX_CELLS):
-        return _hv_grid_sweep(X, ref)
-    return _hv_slices(X, ref)
+    return limit_set_hypervolume(X, ref)
 
 
 def _steps(values: np.ndarray, bound: float) -> np.ndarray:
@@ -300,94 +293,6 @@ def _hv_dense(X: np.ndarray, ref: np.ndarray) -> float:
     return float(heights)
 
 
-def _hv_grid_sweep(X: np.ndarray, ref: np.ndarray) -> float:
-    # Sweep upwards in the last objective. With d = m - 2, a grid over the first d objectives
-    # holds in each cell the lowest objective d among the swept points that dominate the cell
-    # (ref[d] if none), so a new point p adds sum over its cells of cell size * max(G - p_d, 0)
-    # of (m-1)-D volume, which then stays for the remaining depth ref[-1] - p[-1]. Only the box
-    # of cells p can still improve is touched. Dominated rows get an empty box but still widen
-    # the grid, so callers filter when there are many.
-    m = X.shape[1]
-    d = m - 2
-    X = X[np.argsort(X[:, -1], kind="stable")]
-    n = len(X)
-    coords = np.sort(X[:, :d], axis=0)
-    steps = [_steps(coords[:, j], ref[j]) for j in range(d)]
-    start = np.stack([np.searchsorted(coords[:, j], X[:, j]) for j in range(d)], axis=1)
-    end = _improvable_boxes(X[:, d], start)
-    live = (end > start).all(axis=1)
-    values = X[live, d].tolist()
-    depths = (ref[-1] - X[live, -1]).tolist()
-    grid = np.full((n,) * d, ref[d])
-    volume = 0.0
-    maximum, minimum = np.maximum, np.minimum
-    if d == 2:  # the 4-D case, kept free of per-axis Python loops
-        dx, dy = steps
-        for (a, b), (a1, b1), zk, wk in zip(
-            start[live].tolist(), end[live].tolist(), values, depths, strict=True
-        ):
-            box = grid[a:a1, b:b1]
-            gain = box - zk
-            maximum(gain, 0.0, out=gain)
-            volume += wk * float(gain.dot(dy[b:b1]).dot(dx[a:a1]))
-            minimum(box, zk, out=box)
-        return volume
-    for lo, hi, zk, wk in zip(
-        start[live].tolist(), end[live].tolist(), values, depths, strict=True
-    ):
-        box = grid[tuple(map(slice, lo, hi))]
-        gain = box - zk
-        maximum(gain, 0.0, out=gain)
-        for j in range(d - 1, -1, -1):
-            gain = gain.dot(steps[j][lo[j] : hi[j]])
-        volume += wk * float(gain)
-        minimum(box, zk, out=box)
-    return volume
-
-
-def _improvable_boxes(value: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """Grid bounds of the cells each point of the grid sweep can still improve.
-
-    Along axis i, the cells of a point's orthant from ``end[k, i]`` on are already held by an
-    earlier point with a value no higher that is no worse on the other grid axes, so only the
-    box ``[start[k], end[k])`` can change. A point dominated by an earlier one on the grid axes
-    and the value gets an empty box.
-    """
-    n, d = start.shape
-    end = np.empty((n, d), dtype=np.intp)
-    cols = np.arange(n)
-    step = max(1, _PAIR_BLOCK_ELEMENTS // n)
-    for lo in range(0, n, step):
-        hi = min(n, lo + step)
-        earlier_lower = (cols < cols[lo:hi, None]) & (value <= value[lo:hi, None])
-        no_worse = [start[:, j] <= start[lo:hi, j, None] for j in range(d)]
-        for i in range(d):
-            others = earlier_lower.copy()
-            for j in range(d):
-                if j != i:
-                    others &= no_worse[j]
-            end[lo:hi, i] = np.where(others, start[:, i], n).min(axis=1)
-    return end
-
-
-def _hv_slices(X: np.ndarray, ref: np.ndarray) -> float:
-    # Sorted by the last objective, point k adds its exclusive (m-1)-D volume against the points
-    # before it, times its remaining depth. That exclusive volume is its box minus the
-    # hypervolume of the limit set max(q, p_k) of the earlier points q.
-    X = X[np.argsort(X[:, -1], kind="stable")]
-    head = X[:, :-1]
-    ref_head = ref[:-1]
-    boxes = np.prod(ref_head - head, axis=1)
-    depth = ref[-1] - X[:, -1]
-    volume = boxes[0] * depth[0]
-    for k in range(1, len(X)):
-        limit = np.maximum(head[:k], head[k])
-        exclusive = boxes[k] - hypervolume_min(limit, ref_head)
-        if exclusive > 0.0:
-            volume += exclusive * depth[k]
-    return float(volume)
-
-
 def _front_contributions(
     front: np.ndarray, second: np.ndarray, ref: np.ndarray, owners: np.ndarray
 ) -> np.ndarray:
@@ -396,7 +301,7 @@ def _front_contributions(
     ``front`` holds the distinct non-dominated points, ``second`` the distinct non-dominated
     points of the remaining (dominated) ones.
     """
-    n, m = front.shape
+    m = front.shape[1]
     if len(owners) == 0:
         return np.zeros(0)
     if m == 1:
@@ -404,17 +309,7 @@ def _front_contributions(
         return upper - front[owners, 0]
     if m == 2:
         return _contributions_2d(front, second, ref)[owners]
-    boxes = np.prod(ref - front[owners], axis=1)
-    values = np.empty(len(owners))
-    others = np.ones(n, dtype=bool)
-    for i, k in enumerate(owners.tolist()):
-        p = front[k]
-        others[k] = False
-        below = second[(second >= p).all(axis=1)]
-        limit = np.concatenate([np.maximum(front[others], p), below])
-        others[k] = True
-        values[i] = boxes[i] - hypervolume_min(limit, ref)
-    return np.maximum(values, 0.0)
+    return limit_set_contributions(np.concatenate([front, second]), ref, owners)
 
 
 def _contributions_2d(front: np.ndarray, second: np.ndarray, ref: np.ndarray) -> np.ndarray:
