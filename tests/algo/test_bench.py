@@ -118,3 +118,13 @@ def test_adaptation_figure(tmp_path):
     curves = json.loads((tmp_path / "adaptation_mo-ToyPointMass-v0.json").read_text())
     assert set(curves) == {"meta-policy", "random"}
     assert all(len(v) == 3 for v in curves.values())  # before training + 2 iterations
+
+
+def test_a_benchmark_folder_with_other_settings_is_refused(tmp_path):
+    kwargs = dict(
+        envs=["mo-ToyPointMass-v0"], algos=["ra"], seeds=1, ppo_overrides=TINY_PPO,
+        algorithm_configs={"ra": RAConfig(num_tasks=3)},
+    )  # fmt: skip
+    run_bench(make_plan(total_steps=192, **kwargs), tmp_path, log=lambda _: None)
+    with pytest.raises(ValueError, match="holds a run with other settings"):
+        run_bench(make_plan(total_steps=384, **kwargs), tmp_path, log=lambda _: None)

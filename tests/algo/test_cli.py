@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from pgmm.cli import main
@@ -133,3 +134,44 @@ def test_train_on_a_real_env(tmp_path, capsys):
             str(tmp_path / "c"), "--quiet", *TINY]  # fmt: skip
     assert main(argv) == 0
     assert "hypervolume" in capsys.readouterr().out
+
+
+def test_resume_keeps_the_new_budget_and_refuses_other_changes(tmp_path, capsys):
+    out = tmp_path / "r"
+    base = ["--env", "mo-ToyPointMass-v0", "--out", str(out), "--quiet", *TINY]
+    assert main(["train", "--total-steps", "512", *base]) == 0
+    assert main(["train", "--resume", str(out), "--total-steps", "1024", "--quiet"]) == 0
+    assert json.loads((out / "config.json").read_text())["config"]["run"]["total_steps"] == 1024
+    capsys.readouterr()
+    assert main(["train", "--resume", str(out), "--quiet"]) == 0  # nothing left to do
+    assert "1024 learning steps" in capsys.readouterr().out
+    assert main(["train", "--resume", str(out), "--eval-episodes", "5"]) == 2
+    assert "only --total-steps may change (got --eval-episodes)" in capsys.readouterr().err
+    assert main(["train", "--resume", str(out), "--algo", "ra"]) == 2
+
+
+def test_a_diverged_run_ends_with_a_message_not_a_traceback(tmp_path, capsys):
+    argv = ["train", "--env", "mo-ToyNaN-v0", "--algo", "ra", "--total-steps", "2048",
+            "--out", str(tmp_path / "nan"), "--quiet", *TINY[:8]]  # fmt: skip
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "training stopped:" in err
+    assert "non-finite" in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("normalize", ["--normalize-obs", "--no-normalize-obs"])
+def test_eval_reproduces_the_archived_objectives(tmp_path, normalize, capsys):
+    from pgmm.adaptation import evaluate_run
+    from pgmm.runs import RunFolder
+
+    out = tmp_path / "c"
+    argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "512", "--out", str(out),
+            "--quiet", normalize, *TINY]  # fmt: skip
+    assert main(argv) == 0
+    stored = json.loads((out / "archive.json").read_text())["entries"]
+    again = evaluate_run(RunFolder.open(out))
+    # deterministic policy, deterministic start: the same numbers
+    np.testing.assert_allclose(
+        sorted(map(tuple, again.objectives)), sorted(tuple(e["objectives"]) for e in stored)
+    )

@@ -25,7 +25,13 @@ def test_defaults_follow_the_pgmorl_reference_setup():
     assert (ppo.steps_per_task, ppo.update_epochs, ppo.num_minibatches) == (2048, 10, 32)
     assert (ppo.clip_coef, ppo.max_grad_norm, ppo.entropy_coef) == (0.2, 0.5, 0.0)
     assert (ppo.obs_clip, ppo.reward_clip) == (10.0, 10.0)
-    assert ppo.rollout_length == 2048 // ppo.num_envs
+    assert ppo.num_envs is None  # resolved per environment:
+    assert ppo.with_env_copies_for(500).num_envs == 4  # 4 copies of 512 steps
+    assert ppo.with_env_copies_for(1000).num_envs == 2  # Humanoid: 2 copies of 1024 steps
+    assert ppo.with_env_copies_for(5000).num_envs == 1
+    assert ppo.with_env_copies_for(500).rollout_length == 512
+    assert PPOConfig(steps_per_task=1024).with_env_copies_for(500).num_envs == 2
+    assert PPOConfig(num_envs=8).with_env_copies_for(500).num_envs == 8  # explicit wins
 
 
 @pytest.mark.parametrize("cls", [PPOConfig, RunConfig, PGMetaMORLConfig, MOEADConfig])
@@ -42,6 +48,10 @@ def test_every_field_has_a_one_line_doc(cls):
         (PPOConfig, {"num_envs": 0}, "num_envs"),
         (PPOConfig, {"steps_per_task": 1000, "num_envs": 3}, "steps_per_task"),
         (PPOConfig, {"hidden_sizes": ()}, "hidden_sizes"),
+        (PPOConfig, {"reward_clip": -1.0}, "reward_clip"),
+        (PPOConfig, {"entropy_coef": -0.1}, "entropy_coef"),
+        (PPOConfig, {"steps_per_task": 64, "num_minibatches": 64}, "num_minibatches"),
+        (PGMetaMORLConfig, {"num_tasks": 5, "candidates": 2}, "num_tasks"),
         (RunConfig, {"total_steps": 0}, "total_steps"),
         (RunConfig, {"total_steps": -5}, "total_steps"),
         (RunConfig, {"objective_estimate": "guess"}, "objective_estimate"),

@@ -51,8 +51,10 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path):
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         killed_at = RunFolder(cut).load_checkpoint()["iteration"]
-    # the files left behind are a consistent earlier iteration
-    assert len(RunFolder(cut).load_metrics()) == RunFolder(cut).load_checkpoint()["iteration"]
+    # at most the iteration in flight is lost; files derived from the checkpoint may lag it
+    # by one (a kill between their writes) and are rewritten on resume
+    iteration = RunFolder(cut).load_checkpoint()["iteration"]
+    assert iteration - len(RunFolder(cut).load_metrics()) in (0, 1)
 
     subprocess.run(_pgmm("train", "--resume", str(cut), "--quiet"), check=True, capture_output=True)
     assert _archive(cut) == _archive(whole)

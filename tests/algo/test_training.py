@@ -186,3 +186,95 @@ def test_moead_adoption_copies_weights_and_adam_state():
     assert torch.equal(adam0["exp_avg"], adam1["exp_avg"])
     assert algo.adopted == 1
     bench.close()
+
+
+@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
+def test_the_loop_stops_only_when_the_next_iteration_would_not_fit(algo):
+    from pgmm.trainer import build
+
+    total = 1536 + 100
+    result = train(settings(algo, total_steps=total), None, progress="none")
+    bench, algorithm = build(settings(algo, total_steps=total))
+    assert result.learning_steps <= total
+    assert total - result.learning_steps < algorithm.iteration_cost() + 64 * 3
+    bench.close()
+
+
+def test_objective_estimate_from_rollouts():
+    base = settings("pg-meta-morl")
+    rollout_settings = Settings(
+        algo=base.algo,
+        run=RunConfig(env_id=base.run.env_id, total_steps=1536, objective_estimate="rollout"),
+        ppo=PPOConfig(steps_per_task=128, num_envs=2, update_epochs=1, num_minibatches=2),
+        algorithm=base.algorithm,
+    )
+    measured = train(rollout_settings, None, progress="none")
+    evaluated = train(
+        Settings(base.algo, RunConfig(env_id=base.run.env_id, total_steps=1536),
+                 rollout_settings.ppo, base.algorithm),
+        None, progress="none",
+    )  # fmt: skip
+    assert_valid_archive(measured.archive)
+    # the meta-policy and the adapted policies are measured from their own rollouts
+    assert measured.eval_steps < evaluated.eval_steps
+    with pytest.raises(ValueError, match="'rollout' is supported by pg-meta-morl only"):
+        train(Settings("ra", rollout_settings.run, TINY_PPO, RAConfig(num_tasks=3)), None,
+              progress="none")  # fmt: skip
+
+
+def test_augment_estimate_evaluate_measures_every_augmented_policy():
+    cfg = PGMetaMORLConfig(
+        num_tasks=3, augment_preferences=2, candidates=8, augment_estimate="evaluate"
+    )
+    s = Settings(
+        "pg-meta-morl", RunConfig(env_id="mo-ToyPointMass-v0", total_steps=1024), TINY_PPO, cfg
+    )
+    screened = train(settings("pg-meta-morl", total_steps=1024), None, progress="none")
+    everything = train(s, None, progress="none")
+    assert_valid_archive(everything.archive)
+    assert everything.eval_steps > screened.eval_steps
+
+
+def test_meta_morl_refuses_a_budget_without_room_for_its_meta_phase():
+    s = Settings("meta-morl", RunConfig(env_id="mo-ToyPointMass-v0", total_steps=300), TINY_PPO,
+                 MetaMORLConfig(num_tasks=3, finetune_tasks=3, finetune_fraction=0.5))  # fmt: skip
+    with pytest.raises(ValueError, match="meta phase of meta-morl"):
+        train(s, None, progress="none")
+
+
+def test_first_episode_returns_use_one_episode_per_env_copy():
+    from pgmm.rollout import RolloutCollector
+    from pgmm.workbench import Workbench
+
+    ppo = PPOConfig(steps_per_task=240, num_envs=2, num_minibatches=2)  # 120 steps per copy
+    bench = Workbench(RunConfig(env_id="mo-ToyPointMass-v0", total_steps=10_000), ppo)
+    policy = bench.new_policy(2)
+    rollout = bench.collect(policy, where="test")
+    assert isinstance(bench._collectors[2], RolloutCollector)
+    first = rollout.first_episode_returns()
+    assert first is not None
+    assert any(len(envs) > 2 for envs in rollout.episode_envs)  # more episodes than copies
+    for k in range(2):
+        envs = rollout.episode_envs[k]
+        returns = rollout.episode_returns[k]
+        expected = np.mean([returns[np.flatnonzero(envs == e)[0]] for e in np.unique(envs)], axis=0)
+        np.testing.assert_allclose(first[k], expected)
+    bench.close()
+
+
+def test_surrogate_improvement_is_zero_for_an_unchanged_policy():
+    from pgmm.algorithms.pg_meta_morl import PGMetaMORL
+    from pgmm.workbench import Workbench
+
+    bench = Workbench(RunConfig(env_id="mo-ToyPointMass-v0", total_steps=10_000), TINY_PPO)
+    algo = PGMetaMORL(bench, ALGORITHMS["pg-meta-morl"])
+    parent = bench.new_policy(2)
+    rollout = bench.collect(parent, where="test")
+    parents = np.array([0, 0, 1])
+    copies = parent.select(parents.tolist())
+    batch = bench.batch(rollout.select(parents.tolist()), copies, np.full((3, 2), 0.5))
+    advantages = bench.objective_advantages(rollout, parent)[parents]
+    delta = algo._surrogate_improvement(copies, batch, advantages, rollout, parents)
+    assert delta.shape == (3, 2)
+    np.testing.assert_allclose(delta, 0.0, atol=1e-4)
+    bench.close()

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import torch
 
 from pgmm.algorithms.common import restore_archive
 from pgmm.archive import ArchiveEntry, ParetoArchive
 from pgmm.config import PPOConfig, RunConfig
+from pgmm.envs import env_dims
 from pgmm.nets import StackedPolicy
 from pgmm.runs import RunFolder, RunFolderError
 from pgmm.workbench import Workbench
@@ -77,9 +77,7 @@ def adapt(
     if iterations <= 0:
         raise ValueError(f"iterations: expected a positive number, got {iterations}")
     ppo = PPOConfig() if ppo is None else ppo
-    probe = Workbench(RunConfig(env_id=env_id, total_steps=1, seed=seed), ppo)
-    prefs = _check_preferences(preferences, probe.reward_dim)
-    probe.close()
+    prefs = _check_preferences(preferences, env_dims(env_id).reward_dim)
     k = prefs.shape[0]
     run = RunConfig(
         env_id=env_id,
@@ -92,12 +90,13 @@ def adapt(
         if initial_state is None:
             policy = bench.new_policy(k)
         else:
-            policy = StackedPolicy.from_states([initial_state] * k)
+            policy = StackedPolicy.from_states(
+                [initial_state] * k, normalize_obs=ppo.normalize_obs, obs_clip=ppo.obs_clip
+            )
         optimizer = bench.new_optimizer(policy)
-        weights = torch.as_tensor(prefs, dtype=torch.float32)
         history = [bench.evaluate(policy)]
         for i in range(iterations):
-            bench.ppo_iteration(policy, optimizer, weights, where=f"adaptation iteration {i + 1}")
+            bench.ppo_iteration(policy, optimizer, prefs, where=f"adaptation iteration {i + 1}")
             history.append(bench.evaluate(policy))
         return AdaptationResult(
             preferences=prefs,
@@ -155,7 +154,11 @@ def evaluate_run(run: RunFolder, *, episodes: int = 1, seed: int = 0) -> ParetoA
     config = dataclasses.replace(settings.run, eval_episodes=episodes, seed=seed)
     bench = Workbench(config, settings.ppo)
     try:
-        policy = StackedPolicy.from_states([e.policy_state for e in archive.entries])
+        policy = StackedPolicy.from_states(
+            [e.policy_state for e in archive.entries],
+            normalize_obs=settings.ppo.normalize_obs,
+            obs_clip=settings.ppo.obs_clip,
+        )
         objectives = bench.evaluate(policy)
     finally:
         bench.close()

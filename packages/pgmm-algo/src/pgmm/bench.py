@@ -218,10 +218,18 @@ def run_grid(plan: BenchPlan, out: Path, *, jobs: int = 1, log: Any = print) -> 
         for algo in plan.algos:
             for seed in plan.seeds:
                 folder = plan.run_dir(out, env, algo, seed)
+                record = plan.settings(env, algo, seed).to_dict()
+                if (folder / "config.json").exists():
+                    stored = RunFolder.open(folder).config()
+                    if stored != json.loads(json.dumps(record)):
+                        raise ValueError(
+                            f"--out: {folder} holds a run with other settings than this "
+                            "benchmark's; use another --out (or delete that folder)"
+                        )
                 if (folder / DONE_FILE).exists():
                     log(f"skip (finished): {folder}")
                     continue
-                todo.append((plan.settings(env, algo, seed).to_dict(), str(folder)))
+                todo.append((record, str(folder)))
     if jobs == 1:
         for record, folder in todo:
             log(f"run: {folder}")

@@ -35,6 +35,7 @@ from pgmm.trainer import (
     replace_total_steps,
     train,
 )
+from pgmm.workbench import TrainingDivergedError
 
 # `--env` is what users type; the config field is `env_id`.
 _ALIASES = {"env_id": ("--env", "--env-id")}
@@ -54,6 +55,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CLIError, ValueError, RunFolderError) as exc:
         print(f"pgmm {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except TrainingDivergedError as exc:
+        print(f"pgmm {args.command}: training stopped: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"pgmm {args.command}: interrupted", file=sys.stderr)
         return 130
@@ -78,7 +82,9 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
         help="train an algorithm and print the Pareto front it found",
         description="Train; with no options, a short PG-Meta-MORL run on mo-HalfCheetah-v2.",
     )
-    p.add_argument("--algo", default="pg-meta-morl", choices=algorithm_names())
+    p.add_argument(
+        "--algo", default=None, choices=algorithm_names(), help="algorithm (default: pg-meta-morl)"
+    )
     p.add_argument(
         "--out", type=Path, help="run folder to create (default: runs/<env>-s<seed>-<time>)"
     )
@@ -170,7 +176,8 @@ def _add_config_options(group: Any, cls: type, section: str) -> None:
 
 
 def _settings_from_args(args: argparse.Namespace) -> Settings:
-    spec = algorithm_spec(args.algo)
+    algo = args.algo or "pg-meta-morl"
+    spec = algorithm_spec(algo)
     tables: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
     if args.config is not None:
         tables = _read_toml(args.config, tables)
@@ -183,7 +190,7 @@ def _settings_from_args(args: argparse.Namespace) -> Settings:
             else:
                 tables[section][name] = parse_field_text(classes[section], name, value)
     return Settings(
-        algo=args.algo,
+        algo=algo,
         run=config_from_mapping(RunConfig, tables["run"], where="[run]"),
         ppo=config_from_mapping(PPOConfig, tables["ppo"], where="[ppo]"),
         algorithm=config_from_mapping(spec.config_class, tables["algorithm"], where="[algorithm]"),
@@ -212,6 +219,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.resume is not None:
         run = RunFolder.open(args.resume)
         settings = Settings.from_dict(run.config())
+        changed = sorted(
+            "--" + key.split(".", 1)[1].replace("_", "-")
+            for key in vars(args)
+            if "." in key and key != "run.total_steps"
+        )
+        if changed or args.config is not None or args.algo is not None:
+            given = changed + (["--config"] if args.config is not None else [])
+            given += ["--algo"] if args.algo is not None else []
+            raise CLIError(
+                f"--resume: a run continues with the settings it was created with; only "
+                f"--total-steps may change (got {', '.join(given)})"
+            )
         if hasattr(args, "run.total_steps"):
             steps = parse_field_text(RunConfig, "total_steps", getattr(args, "run.total_steps"))
             settings = replace_total_steps(settings, steps)
@@ -222,6 +241,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
             f"{settings.run.env_id}-s{settings.run.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         )
     _check_env(settings.run.env_id)
+    _note_short_rollouts(settings)
     result = train(
         settings,
         out,
@@ -243,6 +263,20 @@ def _cmd_train(args: argparse.Namespace) -> int:
         f"sparsity {archive.sparsity(positive_only=positive):.6g}"
     )
     return 0
+
+
+def _note_short_rollouts(settings: Settings) -> None:
+    from pgmm.envs import env_dims
+
+    horizon = env_dims(settings.run.env_id).max_episode_steps
+    ppo = settings.ppo.with_env_copies_for(horizon)
+    if horizon and ppo.rollout_length < horizon:
+        print(
+            f"note: each env copy runs {ppo.rollout_length} steps per rollout, less than the "
+            f"{horizon}-step episodes of {settings.run.env_id}: training never sees the rest "
+            "of an episode (raise --steps-per-task or lower --num-envs)",
+            file=sys.stderr,
+        )
 
 
 def _check_env(env_id: str) -> None:

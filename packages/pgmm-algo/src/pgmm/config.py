@@ -38,8 +38,12 @@ class PPOConfig:
         default=True, metadata=_doc("decay the step size linearly to 0 over the step budget")
     )
     adam_eps: float = field(default=1e-5, metadata=_doc("Adam epsilon"))
-    num_envs: int = field(
-        default=4, metadata=_doc("parallel environment copies per policy during rollouts")
+    num_envs: int | None = field(
+        default=None,
+        metadata=_doc(
+            "env copies per policy in a rollout (None: the most, up to 4, whose share of "
+            "steps_per_task still covers a whole episode)"
+        ),
     )
     steps_per_task: int = field(
         default=2048, metadata=_doc("env steps per policy per rollout (all of its env copies)")
@@ -74,17 +78,29 @@ class PPOConfig:
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "num_envs", "steps_per_task", "update_epochs", "num_minibatches")
+        _check_positive(self, "steps_per_task", "update_epochs", "num_minibatches")
         _check_positive(self, "learning_rate", "clip_coef", "max_grad_norm", "torch_threads")
+        _check_positive(self, "adam_eps", "obs_clip", "reward_clip")
+        for name in ("value_coef", "entropy_coef"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}: expected a value >= 0, got {getattr(self, name)!r}")
+        if self.num_envs is not None:
+            _check_positive(self, "num_envs")
+            if self.steps_per_task % self.num_envs:
+                raise ValueError(
+                    f"steps_per_task: expected a multiple of num_envs={self.num_envs}, "
+                    f"got {self.steps_per_task}"
+                )
+        if self.steps_per_task // self.num_minibatches < 2:
+            raise ValueError(
+                f"num_minibatches: expected at most steps_per_task / 2 = "
+                f"{self.steps_per_task // 2} (minibatches of 2 or more samples), "
+                f"got {self.num_minibatches}"
+            )
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"gamma: expected a value in (0, 1], got {self.gamma}")
         if not 0.0 <= self.gae_lambda <= 1.0:
             raise ValueError(f"gae_lambda: expected a value in [0, 1], got {self.gae_lambda}")
-        if self.steps_per_task % self.num_envs:
-            raise ValueError(
-                f"steps_per_task: expected a multiple of num_envs={self.num_envs}, "
-                f"got {self.steps_per_task}"
-            )
         if not self.hidden_sizes or any(h <= 0 for h in self.hidden_sizes):
             raise ValueError(
                 f"hidden_sizes: expected one or more positive widths, got {self.hidden_sizes}"
@@ -92,8 +108,26 @@ class PPOConfig:
 
     @property
     def rollout_length(self) -> int:
-        """Time steps per env copy in one rollout."""
+        """Time steps per env copy in one rollout (``num_envs`` must be resolved)."""
+        assert self.num_envs is not None, "resolve num_envs with with_env_copies_for first"
         return self.steps_per_task // self.num_envs
+
+    def with_env_copies_for(self, max_episode_steps: int | None) -> PPOConfig:
+        """This config with ``num_envs`` resolved for episodes of ``max_episode_steps``.
+
+        Every rollout starts from freshly reset environments (see :mod:`pgmm.workbench`), so a
+        copy only ever trains on the first ``steps_per_task / num_envs`` steps of an episode.
+        The automatic choice is the largest number of copies, up to 4 (PGMORL's processes),
+        that divides ``steps_per_task`` and still leaves each copy a whole episode; 1 if even
+        one copy cannot hold a whole episode.
+        """
+        if self.num_envs is not None:
+            return self
+        horizon = max_episode_steps or 0
+        for copies in (4, 3, 2):
+            if self.steps_per_task % copies == 0 and self.steps_per_task // copies >= horizon:
+                return dataclasses.replace(self, num_envs=copies)
+        return dataclasses.replace(self, num_envs=1)
 
 
 def _check_positive(obj: Any, *names: str) -> None:
@@ -128,7 +162,8 @@ class RunConfig:
         default="evaluate",
         metadata=_doc(
             "how F(π) is measured: 'evaluate' (deterministic episodes, raw undiscounted returns, "
-            "as PGMORL) or 'rollout' (mean raw return of the episodes completed while sampling)"
+            "as PGMORL) or 'rollout' (pg-meta-morl only: the first episode of each env copy "
+            "of the policy's own rollout, stochastic actions, no extra steps)"
         ),
     )
     ref_point: tuple[float, ...] | None = field(
@@ -196,6 +231,11 @@ class PGMetaMORLConfig:
     def __post_init__(self) -> None:
         _check_positive(self, "num_tasks", "adaptation_updates", "augment_epochs")
         _check_positive(self, "meta_updates", "candidates", "prediction_window")
+        if self.num_tasks > 2 * self.candidates:
+            raise ValueError(
+                f"num_tasks: expected at most 2 x candidates = {2 * self.candidates} "
+                f"(Algorithm 4 picks distinct candidates), got {self.num_tasks}"
+            )
         if self.augment_preferences < 0:
             raise ValueError(
                 f"augment_preferences: expected 0 or more, got {self.augment_preferences}"

@@ -43,6 +43,7 @@ class EnvDims:
     obs_dim: int
     act_dim: int
     reward_dim: int
+    max_episode_steps: int | None
 
 
 def env_dims(env_id: str) -> EnvDims:
@@ -54,6 +55,7 @@ def env_dims(env_id: str) -> EnvDims:
             obs_dim=int(np.prod(env.single_observation_space.shape)),
             act_dim=int(np.prod(env.single_action_space.shape)),
             reward_dim=int(env.reward_dim),
+            max_episode_steps=gymnasium.registry[env_id].max_episode_steps,
         )
     finally:
         env.close()
@@ -69,7 +71,7 @@ def describe_envs() -> str:
     rows = [("id", "objectives", "obs", "act", "max steps")]
     for env_id in trainable_env_ids():
         dims = env_dims(env_id)
-        horizon = gymnasium.registry[env_id].max_episode_steps
+        horizon = dims.max_episode_steps
         rows.append(
             (
                 env_id,

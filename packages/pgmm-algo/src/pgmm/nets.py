@@ -108,6 +108,7 @@ class StackedPolicy(nn.Module):
         normalize_obs: bool = True,
         obs_clip: float | None = 10.0,
         generator: torch.Generator | None = None,
+        _initialise: bool = True,
     ) -> None:
         super().__init__()
         for name, value in (
@@ -145,6 +146,8 @@ class StackedPolicy(nn.Module):
         self._attach_gradients()
         for (name, shape, gain), view in zip(shapes, self._views(self._flat).values(), strict=True):
             self.register_parameter(name, nn.Parameter(view))
+            if not _initialise:  # from_states overwrites every parameter right away
+                continue
             with torch.no_grad():
                 if name == "log_std":
                     view.fill_(init_log_std)
@@ -488,6 +491,7 @@ class StackedPolicy(nn.Module):
             hidden_sizes=hidden,
             normalize_obs=normalize_obs,
             obs_clip=obs_clip,
+            _initialise=False,
         )
         for k, state in enumerate(states):
             policy.load_policy_state(k, state)

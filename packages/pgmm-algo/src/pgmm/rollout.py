@@ -62,10 +62,13 @@ class Rollout:
     last_obs : ndarray [K, E, obs_dim] float64
         Observations after the last step (to bootstrap the unfinished episodes).
     episode_returns : list of ndarray [n_k, m]
-        Raw undiscounted returns of the episodes that ended during the rollout, per policy
-        (an episode counts in full, including steps from earlier rollouts).
+        Raw undiscounted returns of the episodes that ended during the rollout, per policy,
+        in the order they ended (an episode counts in full, including steps from earlier
+        rollouts if the collector was not reset in between).
     episode_lengths : list of ndarray [n_k]
         Their lengths.
+    episode_envs : list of ndarray [n_k]
+        Which of the policy's E env copies each of them ran in.
     num_steps : int
         Env steps spent collecting it, K·T·E.
     """
@@ -83,6 +86,7 @@ class Rollout:
     last_obs: np.ndarray
     episode_returns: list[np.ndarray]
     episode_lengths: list[np.ndarray]
+    episode_envs: list[np.ndarray]
     num_steps: int
 
     @property
@@ -121,6 +125,22 @@ class Rollout:
             else:
                 values[f.name] = value
         return Rollout(**values)
+
+    def first_episode_returns(self) -> np.ndarray | None:
+        """[K, m] mean return of the first episode of each env copy, or None if some policy
+        finished no episode.
+
+        Only the first episode of each copy counts: among several per copy, the ones that end
+        within the rollout are biased towards short episodes; the first one of a copy reset at
+        the start of the rollout is not.
+        """
+        means = []
+        for returns, envs in zip(self.episode_returns, self.episode_envs, strict=True):
+            if len(envs) == 0:
+                return None
+            _, first = np.unique(envs, return_index=True)
+            means.append(returns[first].mean(axis=0))
+        return np.stack(means)
 
     def replicate(self, num: int) -> Rollout:
         """``num`` copies of each policy's data; copy j of policy k at index ``k * num + j``.
@@ -246,6 +266,7 @@ class RolloutCollector:
         final_obs = np.zeros((k, t_len, e, d))
         episode_returns: list[list[np.ndarray]] = [[] for _ in range(k)]
         episode_lengths: list[list[int]] = [[] for _ in range(k)]
+        episode_envs: list[list[int]] = [[] for _ in range(k)]
         update_obs = update_normalizers and policy.normalize_obs
         ret_moments = (policy.ret_mean.numpy(), policy.ret_var.numpy(), policy.ret_count.numpy())
         obs_moments = (policy.obs_mean.numpy(), policy.obs_var.numpy(), policy.obs_count.numpy())
@@ -295,6 +316,7 @@ class RolloutCollector:
                 for i in idx:
                     episode_returns[i // e].append(self._episode_return[i].copy())
                     episode_lengths[i // e].append(int(self._episode_length[i]))
+                    episode_envs[i // e].append(int(i % e))
                 self._episode_return[idx] = 0.0
                 self._episode_length[idx] = 0
             np.copyto(obs, np.asarray(next_obs, dtype=np.float64).reshape(n, d))
@@ -320,6 +342,7 @@ class RolloutCollector:
                 np.asarray(r, dtype=np.float64).reshape(-1, m) for r in episode_returns
             ],
             episode_lengths=[np.asarray(lengths, dtype=np.int64) for lengths in episode_lengths],
+            episode_envs=[np.asarray(envs, dtype=np.int64) for envs in episode_envs],
             num_steps=k * t_len * e,
         )
 

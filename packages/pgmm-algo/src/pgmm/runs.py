@@ -97,6 +97,9 @@ class RunFolder:
 
     path: Path
 
+    def __post_init__(self) -> None:
+        self.path = Path(self.path)
+
     @classmethod
     def create(cls, path: str | os.PathLike[str], config: Mapping[str, Any]) -> RunFolder:
         """Make a new run folder; refuses one that already holds a run."""
@@ -135,6 +138,16 @@ class RunFolder:
             return dict(record["config"])
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             raise RunFolderError(f"run: {file} is corrupt ({exc})") from exc
+
+    def update_config(self, config: Mapping[str, Any]) -> None:
+        """Record a changed configuration (e.g. a larger budget on resume), keeping the rest."""
+        file = self.path / CONFIG_FILE
+        record = json.loads(file.read_text(encoding="utf-8"))
+        if record.get("config") == dict(config):
+            return
+        record["config"] = dict(config)
+        record["versions"] = package_versions()
+        atomic_write_text(file, json.dumps(record, indent=2, sort_keys=True) + "\n")
 
     @property
     def has_checkpoint(self) -> bool:

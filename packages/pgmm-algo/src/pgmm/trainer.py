@@ -131,6 +131,11 @@ class TrainResult:
 
 
 def build(settings: Settings) -> tuple[Workbench, Algorithm]:
+    if settings.run.objective_estimate == "rollout" and settings.algo != "pg-meta-morl":
+        raise ValueError(
+            "objective_estimate: 'rollout' is supported by pg-meta-morl only (the other "
+            "algorithms archive policies updated after their last rollout); use 'evaluate'"
+        )
     bench = Workbench(settings.run, settings.ppo)
     algorithm = algorithm_spec(settings.algo).build(bench, settings.algorithm)
     return bench, algorithm
@@ -155,24 +160,29 @@ def train(
     if progress not in ("bar", "log", "none"):
         raise ValueError(f"progress: expected 'bar', 'log' or 'none', got {progress!r}")
     stream = sys.stderr if stream is None else stream
+    # Build (and so validate) everything before the run folder is created.
+    bench, algorithm = build(settings)
     folder: RunFolder | None = None
     if out is not None:
         folder = RunFolder.open(out) if resume else RunFolder.create(out, settings.to_dict())
-    bench, algorithm = build(settings)
     metrics: list[dict[str, float]] = []
     if resume:
         assert folder is not None
+        folder.update_config(settings.to_dict())
         if folder.has_checkpoint:
             state = folder.load_checkpoint()
             algorithm.load_state_dict(state["algorithm"])
             bench.load_state_dict(state["workbench"])
             metrics = [dict(row) for row in state["metrics"]]
+            # A kill between the checkpoint and the files derived from it leaves those stale.
+            _save(folder, bench, algorithm, metrics)
     cost = algorithm.iteration_cost()
     total = settings.run.total_steps
     if bench.counters.learning_steps == 0 and cost > total:
         raise ValueError(
             f"--total-steps: {total} is less than one iteration of {settings.algo} "
-            f"({cost} learning steps); raise it or lower --steps-per-task / --num-tasks"
+            f"({cost} learning steps); raise it, or lower --steps-per-task or the number of "
+            "policies trained per iteration"
         )
     writer = _tensorboard_writer(folder) if tensorboard else None
     bar = _progress_bar(total, bench.counters.learning_steps, stream) if progress == "bar" else None

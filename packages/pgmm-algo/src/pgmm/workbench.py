@@ -7,8 +7,12 @@ that the same seed gives the same run, also across a resume.
 
 Determinism across resume: every rollout starts from freshly reset environments seeded from
 ``(seed, number of rollouts so far)``, so no hidden simulator state has to be checkpointed. The
-cost is that an episode never spans two rollouts; with PGMORL's 2048 steps per task over 4 env
-copies (512 steps each) and 500-step episodes, that drops at most the tail of one episode per copy.
+cost is that an episode never spans two rollouts, so a copy only ever learns from the first
+``steps_per_task / num_envs`` steps of an episode. That is why ``num_envs`` defaults to the
+largest number of copies (up to 4) that still gives each copy a whole episode
+(:meth:`~pgmm.config.PPOConfig.with_env_copies_for`): with PGMORL's 2048 steps per task, 4 copies
+of 512 steps for the 500-step episodes of six environments, 2 copies of 1024 steps for
+Humanoid's 1000-step episodes.
 """
 
 from __future__ import annotations
@@ -27,8 +31,11 @@ from pgmm.config import PPOConfig, RunConfig
 from pgmm.envs import env_dims
 from pgmm.evaluation import evaluate
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import PPOBatch, make_batch, make_optimizer, ppo_update
+from pgmm.ppo import PPOBatch, linear_lr, make_batch, make_optimizer, ppo_update
 from pgmm.rollout import Rollout, RolloutCollector
+
+# Evaluation envs are kept per stack size; Algorithm 3's screened subsets come in many sizes.
+_EVAL_ENV_CACHE = 8
 
 
 class TrainingDivergedError(RuntimeError):
@@ -72,9 +79,10 @@ class Workbench:
 
     def __init__(self, run: RunConfig, ppo: PPOConfig) -> None:
         self.run = run
-        self.ppo = ppo
         dims = env_dims(run.env_id)
         self.obs_dim, self.act_dim, self.reward_dim = dims.obs_dim, dims.act_dim, dims.reward_dim
+        self.max_episode_steps = dims.max_episode_steps
+        self.ppo = ppo.with_env_copies_for(dims.max_episode_steps)
         torch.set_num_threads(ppo.torch_threads)
         self.counters = Counters()
         self.rng = np.random.default_rng(_seed_for(run.seed, 0))
@@ -98,10 +106,7 @@ class Workbench:
 
     def learning_rate(self) -> float:
         """Linearly decayed step size, by the fraction of the learning budget used."""
-        if not self.ppo.lr_decay:
-            return self.ppo.learning_rate
-        used = min(self.counters.learning_steps / self.run.total_steps, 1.0)
-        return self.ppo.learning_rate * max(1.0 - used, 0.0)
+        return linear_lr(self.ppo, self.counters.learning_steps, self.run.total_steps)
 
     # --- interaction ----------------------------------------------------------------------------
     def _make_vector_env(self, num_envs: int) -> gymnasium.vector.VectorEnv:
@@ -133,6 +138,9 @@ class Workbench:
         k = policy.num_policies
         episodes = self.run.eval_episodes
         if k not in self._eval_envs:
+            if len(self._eval_envs) >= _EVAL_ENV_CACHE:  # stacks of many sizes: keep a few
+                oldest = next(iter(self._eval_envs))
+                self._eval_envs.pop(oldest).close()
             self._eval_envs[k] = self._make_vector_env(k * episodes)
         started = time.perf_counter()
         result = evaluate(
@@ -147,6 +155,20 @@ class Workbench:
         self.counters.eval_steps += int(result.num_steps)
         check_finite("evaluation", objectives=result.objectives)
         return np.asarray(result.objectives, dtype=np.float64)
+
+    def measure(self, policy: StackedPolicy, rollout: Rollout | None = None) -> np.ndarray:
+        """F(π) [K, m] as ``objective_estimate`` says.
+
+        ``'evaluate'``: deterministic evaluation episodes (:meth:`evaluate`). ``'rollout'``:
+        the mean return of the first episode of each env copy in ``rollout``, which the same
+        policy must have sampled, unchanged since; a stack in which some policy finished no
+        episode there is evaluated instead.
+        """
+        if self.run.objective_estimate == "rollout" and rollout is not None:
+            returns = rollout.first_episode_returns()
+            if returns is not None:
+                return returns
+        return self.evaluate(policy)
 
     # --- learning -------------------------------------------------------------------------------
     def batch(
@@ -174,7 +196,9 @@ class Workbench:
         """
         k, m = policy.num_policies, self.reward_dim
         unit = np.tile(np.eye(m), (k, 1))
-        batch = self.batch(rollout.replicate(m), policy.replicate(m), unit)
+        batch = self.batch(
+            rollout.replicate(m), policy.replicate(m), unit, recompute_log_prob=False
+        )
         return batch.advantages.reshape(k, m, -1)
 
     def update(

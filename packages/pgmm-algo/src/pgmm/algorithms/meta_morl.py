@@ -46,6 +46,13 @@ class MetaMORL:
         )
         self.finetune: StackedPolicy | None = None
         self.finetune_optimizer: torch.optim.Optimizer | None = None
+        meta_budget = (1.0 - config.finetune_fraction) * bench.run.total_steps
+        if self._meta_cost() > meta_budget:
+            raise ValueError(
+                f"--total-steps: the meta phase of meta-morl ({1 - config.finetune_fraction:.0%} "
+                f"of {bench.run.total_steps} steps) cannot hold one meta iteration "
+                f"({self._meta_cost()} steps); raise --total-steps or lower --finetune-fraction"
+            )
 
     def _meta_cost(self) -> int:
         return (1 + self.config.num_tasks) * self.bench.ppo.steps_per_task
@@ -53,6 +60,8 @@ class MetaMORL:
     def _in_meta_phase(self) -> bool:
         if self.finetune is not None:
             return False
+        if self.config.finetune_fraction == 0.0:
+            return True
         meta_budget = (1.0 - self.config.finetune_fraction) * self.bench.run.total_steps
         return self.bench.counters.learning_steps + self._meta_cost() <= meta_budget
 

@@ -2,10 +2,14 @@
 
 :func:`adapt_to_tasks` is lines 5-9 of Algorithm 2 (lines 3-7 of Algorithm 1): sample D with the
 meta-policy, adapt n copies of θ on D, one preference each (Eq. 1), and sample D_i with each
-adapted copy. :func:`meta_update` is line 13 (Eq. 2), first-order: the clipped PPO surrogate of θ
-on all D_i at once, with importance ratio π_θ/π_θi and each sample's advantage scalarised by its
-own task's ω_i (the adapted critics' per-objective GAE). The n copies live in one stacked network,
-so each step is one batched rollout or one batched update.
+adapted copy. :func:`meta_update` is line 13 (Eq. 2): a PPO update of θ itself on all D_i at
+once, off-policy through the importance ratio π_θ/π_θi, each sample's advantage (the adapted
+critics' per-objective GAE) scalarised by its own task's ω_i, as Eq. 2 sums L_ωi over the tasks.
+It is first-order in the MAML sense that no gradient flows through the adaptation; it is not
+FOMAML (which would apply the gradient taken at θ_i to θ) nor Reptile. Advantages are
+normalised per minibatch over the mixed tasks (PPO's usual normalisation), so tasks whose
+advantages spread more in raw units weigh more. The n copies live in one stacked network, so
+each step is one batched rollout or one batched update.
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ class AdaptedTasks:
     """D_i, sampled by the adapted copies."""
     batch: PPOBatch
     """D_i as PPO samples of the adapted copies (advantages scalarised by each ω_i)."""
+    meta_rollout: Rollout
+    """D, sampled by the meta-policy before the adaptation."""
 
 
 def adapt_to_tasks(
@@ -48,7 +54,8 @@ def adapt_to_tasks(
         bench.update(adapted, optimizer, batch_d, where="adaptation (Eq. 1)")
     rollout_i = bench.collect(adapted, where="adapted-policy rollouts D_i")
     batch_i = bench.batch(rollout_i, adapted, preferences)
-    return AdaptedTasks(adapted, np.asarray(preferences, dtype=np.float64), rollout_i, batch_i)
+    prefs = np.asarray(preferences, dtype=np.float64)
+    return AdaptedTasks(adapted, prefs, rollout_i, batch_i, rollout_d)
 
 
 def meta_update(
@@ -61,7 +68,8 @@ def meta_update(
 ) -> None:
     """First-order meta-update of θ on the adapted policies' data (Eq. 2)."""
     batch = tasks.batch.merge_policies()
-    # θ learns from the states its adapted copies visited: let its normaliser see them too.
-    meta.update_obs_normalizer(batch.obs)
+    if meta.normalize_obs:
+        # θ learns from the states its adapted copies visited: let its normaliser see them too.
+        meta.update_obs_normalizer(batch.obs)
     for _ in range(updates):
         bench.update(meta, optimizer, batch, where="meta-update (Eq. 2)")

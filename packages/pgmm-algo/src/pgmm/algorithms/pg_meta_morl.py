@@ -20,14 +20,18 @@ Choices where the paper leaves room (each is a config field of
 
 * **F(·)** is measured by deterministic evaluation episodes, raw undiscounted returns, as PGMORL
   does (``objective_estimate='evaluate'``; the steps are counted as evaluation steps, never as
-  learning steps), or from the episodes completed while sampling (``'rollout'``, no extra steps).
+  learning steps): F(π_θ) after each meta-update, F(π_θi) after sampling D_i. With
+  ``'rollout'``, F(π_θ) comes from D and F(π_θi) from D_i (the first episode of each env copy:
+  stochastic actions, no evaluation steps for these), and task selection predicts from θ as it
+  was before its update. Augmented policies have sampled nothing, so they are evaluated either
+  way before entering the archive.
 * **Adaptation (Eq. 1)** "θ_i = argmax L_ω(θ') from θ" is ``adaptation_updates`` full PPO updates
   (epochs × minibatches) on D, from θ, with a fresh Adam per iteration.
-* **Meta-update (Eq. 2)** is first-order: PPO's clipped surrogate for θ evaluated on the adapted
-  policies' data D_i, with importance ratio π_θ/π_θi and the adapted critics' advantages
-  scalarised by each sample's own ω_i. Second-order MAML terms would need the Hessian of n PPO
-  updates through minibatch Adam steps; first-order is what Meta-MORL (Chen et al., 2019) uses
-  and what keeps an iteration one batched update.
+* **Meta-update (Eq. 2)** is a PPO update of θ on the adapted policies' data D_i, off-policy
+  through the importance ratio π_θ/π_θi, with the adapted critics' advantages scalarised by each
+  sample's own ω_i (see :mod:`pgmm.algorithms.meta_rl`). It is first-order: no gradient flows
+  through the adaptation, whose second-order terms would need the Hessian of n PPO updates
+  through minibatch Adam steps; this keeps an iteration one batched update.
 * **Algorithm 3** takes M random preferences per adapted policy and one pass
   (``augment_epochs``) over D_i for each. "Without additional interactions", their F is the
   first-order (TRPO/PPO surrogate) estimate F(π_θi) + T·mean[(ρ − 1)·A] on D_i, where ρ is the
@@ -36,10 +40,17 @@ Choices where the paper leaves room (each is a config field of
   objective vectors, the augmented policies whose estimate would enter the front are then
   evaluated (counted as evaluation steps) and enter P with their measured F. With
   ``augment_estimate='evaluate'`` every augmented policy is evaluated and R gets measured values.
+* **The buffer R** holds, as Algorithms 2-3 say, two kinds of tuples: (ω_i, F(π_θ), F(π_θi)),
+  the improvement of an adaptation from θ, and Algorithm 3's (ω_j, F(π_θi), F(π_θij)), the
+  improvement of one more step from an adapted policy (n·M of them per iteration against n).
+  The model fitted on both predicts F(π_θ) + Δ(ω) for the next adaptation from θ; with the
+  robust loss, a minority kind can be discounted as outliers. ``augment_preferences=0`` keeps
+  only the first kind.
 * **Improvement model**: fitted on the tuples of the last ``prediction_window`` iterations,
   because the meta-policy, and with it the improvement it can make, changes every iteration.
 * **Task selection** predicts F(π_θ) + Δ(ω) from the updated meta-policy's measured F, over 2M
   candidates; H and S are computed on objectives normalised as :mod:`pgmm.selection` documents.
+  When no candidate is predicted to improve the archive, the next tasks are spread evenly.
 """
 
 from __future__ import annotations
@@ -59,7 +70,7 @@ from pgmm.nets import StackedPolicy
 from pgmm.ppo import PPOBatch
 from pgmm.prediction import ImprovementModel, TaskBuffer
 from pgmm.rollout import Rollout
-from pgmm.selection import candidate_preferences, select_tasks
+from pgmm.selection import candidate_preferences, hybrid_metric, select_tasks
 from pgmm.workbench import Workbench, check_finite
 
 
@@ -87,18 +98,22 @@ class PGMetaMORL:
 
     def iterate(self) -> None:
         bench, cfg = self.bench, self.config
-        if self.meta_objectives is None:
-            self.meta_objectives = self._measure(self.meta, None)[0]
-        base = self.meta_objectives
+        from_rollouts = bench.run.objective_estimate == "rollout"
+        if self.meta_objectives is None and not from_rollouts:
+            self.meta_objectives = bench.evaluate(self.meta)[0]
 
         # lines 5-9: sample D with θ, adapt n copies on D (Eq. 1), sample D_i with each copy
         tasks = adapt_to_tasks(
             bench, self.meta, self.preferences, adaptation_updates=cfg.adaptation_updates
         )
         adapted = tasks.policy
+        if from_rollouts:  # θ has not changed since it sampled D
+            self.meta_objectives = bench.measure(self.meta, tasks.meta_rollout)[0]
+        base = self.meta_objectives
+        assert base is not None
 
         # line 10: store (ω_i, F(π_θ), F(π_θi)) in R
-        adapted_objectives = self._measure(adapted, tasks.rollout)
+        adapted_objectives = bench.measure(adapted, tasks.rollout)
         for w, f in zip(self.preferences, adapted_objectives, strict=True):
             self.buffer.append(w, base, f, self.iteration)
         new_entries = archive_entries(
@@ -120,25 +135,16 @@ class PGMetaMORL:
         # line 14: update the Pareto archive
         self.archive.add(new_entries)
 
-        # lines 15-16: fit Δ on R and select the next n tasks (Algorithm 4)
-        self.meta_objectives = self._measure(self.meta, None)[0]
+        # lines 15-16: fit Δ on R and select the next n tasks (Algorithm 4), predicting from
+        # the updated θ's measured F (with 'rollout', from θ before the update: no new samples)
+        if not from_rollouts:
+            self.meta_objectives = bench.evaluate(self.meta)[0]
         started = time.perf_counter()
         self.preferences = self._select_tasks(self.meta_objectives)
         bench.counters.add_time("selection", started)
         self.iteration += 1
 
     # --- pieces ---------------------------------------------------------------------------------
-    def _measure(self, policy: StackedPolicy, rollout: Rollout | None) -> np.ndarray:
-        """F(π) for each policy of a stack, as ``objective_estimate`` says."""
-        # With 'rollout', a policy that finished no episode while sampling is measured instead.
-        if (
-            self.bench.run.objective_estimate == "rollout"
-            and rollout is not None
-            and all(len(returns) for returns in rollout.episode_returns)
-        ):
-            return np.stack([np.mean(r, axis=0) for r in rollout.episode_returns])
-        return self.bench.evaluate(policy)
-
     def _data_augment(
         self, tasks: AdaptedTasks, adapted_objectives: np.ndarray
     ) -> list[ArchiveEntry]:
@@ -238,6 +244,17 @@ class PGMetaMORL:
             ref_point=self.archive.ref_point,
             eta=cfg.eta,
         )
+        current = hybrid_metric(
+            self.archive.objectives,
+            ref_point=self.archive.ref_point,
+            eta=cfg.eta,
+            scale=result.scale,
+        )
+        if len(self.archive) and np.max(result.scores) <= current:
+            # No candidate is predicted to improve the archive, so all tie and the greedy picks
+            # would pile up on the first candidates (one corner of the simplex): spread the
+            # tasks evenly instead, as at the start.
+            return mo_metrics.uniform_weights(bench.reward_dim, cfg.num_tasks)
         return np.asarray(result.preferences, dtype=np.float64)
 
     # --- results and state ----------------------------------------------------------------------
