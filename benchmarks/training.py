@@ -21,6 +21,7 @@ import gymnasium
 import numpy as np
 
 from pgmm.config import PPOConfig, RunConfig
+from pgmm.envs import env_dims
 from pgmm.trainer import Settings, algorithm_spec, train
 
 
@@ -58,7 +59,8 @@ def main() -> None:
     last = result.metrics[-1]
     wall = last["wall_seconds"]
     tasks = getattr(algo_config, "num_tasks", 6)
-    physics = physics_steps_per_second(args.env, tasks * ppo.num_envs)
+    copies = tasks * ppo.with_env_copies_for(env_dims(args.env).max_episode_steps).num_envs
+    physics = physics_steps_per_second(args.env, copies)
 
     rows = [
         ("learning env steps", f"{result.learning_steps:,}"),
@@ -74,7 +76,7 @@ def main() -> None:
             "learning steps/s during rollouts",
             f"{result.learning_steps / last['rollout_seconds']:,.0f}",
         ),
-        (f"raw physics steps/s ({tasks * ppo.num_envs} copies, no policy)", f"{physics:,.0f}"),
+        (f"raw physics steps/s ({copies} copies, no policy)", f"{physics:,.0f}"),
         (
             "target: end to end >= 6,500 steps/s",
             "met" if result.learning_steps / wall >= 6500 else "MISSED",
