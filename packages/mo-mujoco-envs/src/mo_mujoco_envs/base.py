@@ -108,19 +108,18 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
     default_max_episode_steps: ClassVar[int] = 500
     default_camera_config: ClassVar[dict[str, Any]] = {}
 
-    @staticmethod
-    def observe(fields: Fields) -> np.ndarray:
-        raise NotImplementedError
+    # Every robot defines these two (see the module docstring), as static methods.
+    observe: ClassVar[Callable[[Fields], np.ndarray]]
+    objectives: ClassVar[
+        Callable[
+            [np.ndarray, np.ndarray, np.ndarray, float],
+            tuple[tuple[np.ndarray, ...], dict[str, Any]],
+        ]
+    ]
 
     @staticmethod
     def snapshot(fields: Fields) -> np.ndarray:
         return fields["qpos"].copy()
-
-    @staticmethod
-    def objectives(
-        before: np.ndarray, after: np.ndarray, action: np.ndarray, dt: float
-    ) -> tuple[tuple[np.ndarray, ...], dict[str, Any]]:
-        raise NotImplementedError
 
     @staticmethod
     def terminated(fields: Fields) -> np.ndarray:
