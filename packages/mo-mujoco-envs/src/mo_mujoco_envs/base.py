@@ -248,11 +248,11 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         if self.clip_actions:
             clipped = self._clipped
             np.maximum(action, self._action_low, out=clipped)
-            np.minimum(clipped, self._action_high, out=clipped)
-            # Only NaN survives clipping; of bounded numbers, a dot product is the fast test.
+            # Only NaN survives the lower bound; a sum of squares of numbers bounded below is
+            # never NaN otherwise (at worst inf), so a dot product is the fast test.
             if math.isnan(clipped.dot(clipped)):
                 raise ValueError(f"action must not contain NaN, got {action}")
-            ctrl[:] = clipped
+            np.minimum(clipped, self._action_high, out=ctrl)
         else:
             if not np.isfinite(action).all():
                 raise ValueError(f"action must be finite, got {action}")
@@ -260,20 +260,24 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         if self.forward_after_step:
             mujoco.mj_forward(self.model, self.data)
+        obs, reward, terminated, info = self._outcome(ctrl)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, False, info
 
+    def _outcome(self, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        """Observation, reward, termination and info of the step just simulated, and the new
+        reference state of the next step's objectives.
+
+        This calls the robot's batched functions without a batch axis. A robot may override it
+        with a scalar specialisation when the Python overhead of those calls matters next to
+        its physics; tests/envs then proves the two bit-identical.
+        """
         fields = self._fields
         after = self.snapshot(fields)
         objectives, info = self.objectives(self._before, after, ctrl, self.dt)
         self._before = after
-        if self.render_mode == "human":
-            self.render()
-        return (
-            self.observe(fields),
-            np.array(objectives),
-            bool(self.terminated(fields)),
-            False,
-            info,
-        )
+        return self.observe(fields), np.array(objectives), bool(self.terminated(fields)), info
 
     def render(self) -> Any:
         if self.render_mode is None:

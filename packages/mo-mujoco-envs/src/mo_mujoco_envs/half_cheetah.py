@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -13,6 +14,7 @@ __all__ = ["MOHalfCheetahEnv", "objectives"]
 
 MAX_SPEED_REWARD = 4.0
 MAX_TORSO_ANGLE = np.deg2rad(50.0)
+_MAX_TORSO_ANGLE = float(MAX_TORSO_ANGLE)  # a Python float compares faster with Python floats
 
 
 def objectives(
@@ -113,3 +115,33 @@ class MOHalfCheetahEnv(MOMujocoEnv):
     def terminated(fields: Fields) -> np.ndarray:
         # Written as "not healthy" so that a NaN angle terminates too.
         return ~(abs(fields["qpos"].T[2]) < MAX_TORSO_ANGLE)
+
+    @cached_property
+    def _observed(self) -> tuple[np.ndarray, np.ndarray]:
+        # Views of MjData's arrays, valid for the life of self.data.
+        return self.data.qpos[1:], self.data.qvel
+
+    def _outcome(self, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        # The functions above on Python floats: the cheetah's physics is the cheapest of the
+        # seven, so numpy's per-call overhead on scalars would be a quarter of a step. Python
+        # float arithmetic is the same IEEE double arithmetic as numpy's; min(v, c) with v
+        # first propagates NaN as np.minimum does; ndarray.dot and np.vecdot share numpy's
+        # dot kernel. tests/envs/test_objectives.py checks bit-identity with the functions.
+        after = self.data.qpos.copy()
+        x_after = after.item(0)
+        x_velocity = (x_after - self._before.item(0)) / self.dt
+        self._before = after
+        forward = min(x_velocity, MAX_SPEED_REWARD)
+        reward_ctrl = -ctrl.dot(ctrl).item()
+        info = {
+            "reward_forward": forward,
+            "reward_alive": 1.0,
+            "reward_energy_offset": 4.0,
+            "reward_ctrl": reward_ctrl,
+            "x_position": x_after,
+            "x_velocity": x_velocity,
+        }
+        reward = np.array((forward + 1.0, 4.0 + reward_ctrl + 1.0))
+        # Written as "not healthy" so that a NaN angle terminates too.
+        terminated = not abs(after.item(2)) < _MAX_TORSO_ANGLE
+        return np.concatenate(self._observed), reward, terminated, info
