@@ -7,9 +7,13 @@ import dataclasses
 import pytest
 
 from pgmm.config import (
+    MetaMORLConfig,
     MOEADConfig,
+    NSGA2Config,
     PGMetaMORLConfig,
+    PGMORLConfig,
     PPOConfig,
+    RAConfig,
     RunConfig,
     config_from_mapping,
     config_to_dict,
@@ -34,7 +38,11 @@ def test_defaults_follow_the_pgmorl_reference_setup():
     assert PPOConfig(num_envs=8).with_env_copies_for(500).num_envs == 8  # explicit wins
 
 
-@pytest.mark.parametrize("cls", [PPOConfig, RunConfig, PGMetaMORLConfig, MOEADConfig])
+@pytest.mark.parametrize(
+    "cls",
+    [PPOConfig, RunConfig, PGMetaMORLConfig, RAConfig, MOEADConfig, MetaMORLConfig, PGMORLConfig,
+     NSGA2Config],
+)  # fmt: skip
 def test_every_field_has_a_one_line_doc(cls):
     docs = field_docs(cls)
     assert set(docs) == {f.name for f in dataclasses.fields(cls)}

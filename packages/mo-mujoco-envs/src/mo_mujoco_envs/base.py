@@ -192,6 +192,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         low, high = self.model.actuator_ctrlrange.T
         self.action_space = Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self._action_low, self._action_high = low.copy(), high.copy()
+        self._action_shape = low.shape
         self._clipped = np.empty_like(low)
         self.reward_space = self.make_reward_space()
         self.reward_dim = self.reward_space.shape[0]
@@ -242,8 +243,8 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
 
     def step(self, action: Any) -> tuple[np.ndarray, np.ndarray, bool, bool, dict[str, Any]]:
         action = np.asarray(action, dtype=np.float64)
-        if action.shape != self._action_low.shape:
-            raise ValueError(f"action must have shape {self._action_low.shape}, got {action.shape}")
+        if action.shape != self._action_shape:
+            raise ValueError(f"action must have shape {self._action_shape}, got {action.shape}")
         ctrl = self._ctrl
         if self.clip_actions:
             clipped = self._clipped
@@ -257,7 +258,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
             if not np.isfinite(action).all():
                 raise ValueError(f"action must be finite, got {action}")
             ctrl[:] = action
-        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        mujoco.mj_step(self.model, self.data, self.frame_skip)  # nstep; by keyword is slower
         if self.forward_after_step:
             mujoco.mj_forward(self.model, self.data)
         obs, reward, terminated, info = self._outcome(ctrl)

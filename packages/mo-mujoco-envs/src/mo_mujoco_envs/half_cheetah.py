@@ -117,9 +117,11 @@ class MOHalfCheetahEnv(MOMujocoEnv):
         return ~(abs(fields["qpos"].T[2]) < MAX_TORSO_ANGLE)
 
     @cached_property
-    def _observed(self) -> tuple[np.ndarray, np.ndarray]:
-        # Views of MjData's arrays, valid for the life of self.data.
-        return self.data.qpos[1:], self.data.qvel
+    def _views(self) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        # qpos and the observed parts, as views of MjData's arrays, valid for the life of
+        # self.data: each access to data.qpos builds a new view, which costs as much as a copy.
+        qpos = self.data.qpos
+        return qpos, (qpos[1:], self.data.qvel)
 
     def _outcome(self, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         # The functions above on Python floats: the cheetah's physics is the cheapest of the
@@ -127,7 +129,8 @@ class MOHalfCheetahEnv(MOMujocoEnv):
         # float arithmetic is the same IEEE double arithmetic as numpy's; min(v, c) with v
         # first propagates NaN as np.minimum does; ndarray.dot and np.vecdot share numpy's
         # dot kernel. tests/envs/test_objectives.py checks bit-identity with the functions.
-        after = self.data.qpos.copy()
+        qpos, observed = self._views
+        after = qpos.copy()
         x_after = after.item(0)
         x_velocity = (x_after - self._before.item(0)) / self.dt
         self._before = after
@@ -141,7 +144,9 @@ class MOHalfCheetahEnv(MOMujocoEnv):
             "x_position": x_after,
             "x_velocity": x_velocity,
         }
-        reward = np.array((forward + 1.0, 4.0 + reward_ctrl + 1.0))
+        reward = np.empty(2)  # fresh, and cheaper than np.array of a tuple
+        reward[0] = forward + 1.0
+        reward[1] = 4.0 + reward_ctrl + 1.0
         # Written as "not healthy" so that a NaN angle terminates too.
         terminated = not abs(after.item(2)) < _MAX_TORSO_ANGLE
-        return np.concatenate(self._observed), reward, terminated, info
+        return np.concatenate(observed), reward, terminated, info

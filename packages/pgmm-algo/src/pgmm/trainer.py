@@ -24,7 +24,9 @@ from pgmm.archive import ParetoArchive
 from pgmm.config import (
     MetaMORLConfig,
     MOEADConfig,
+    NSGA2Config,
     PGMetaMORLConfig,
+    PGMORLConfig,
     PPOConfig,
     RAConfig,
     RunConfig,
@@ -58,9 +60,9 @@ class AlgorithmSpec:
 def _algorithms() -> dict[str, AlgorithmSpec]:
     from pgmm.algorithms.meta_morl import MetaMORL
     from pgmm.algorithms.moead import MOEAD
-    from pgmm.algorithms.nsga2 import NSGA2, NSGA2Config
+    from pgmm.algorithms.nsga2 import NSGA2
     from pgmm.algorithms.pg_meta_morl import PGMetaMORL
-    from pgmm.algorithms.pgmorl import PGMORL, PGMORLConfig
+    from pgmm.algorithms.pgmorl import PGMORL
     from pgmm.algorithms.ra import RadialAlgorithm
 
     return {

@@ -40,7 +40,7 @@ generations); σ = 0.1, a step of about ±0.07 in each weight for two objectives
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -50,6 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 import mo_metrics
 from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
 from pgmm.archive import ParetoArchive
+from pgmm.config import NSGA2Config
 from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
 from pgmm.workbench import Workbench
 
@@ -62,37 +63,6 @@ __all__ = [
     "nsga2_survivors",
     "project_to_simplex",
 ]
-
-
-def _doc(text: str) -> dict[str, str]:
-    return {"doc": text}
-
-
-@dataclass(frozen=True)
-class NSGA2Config:
-    """NSGA-II over PPO policies: PPO refinement on a mutated preference, then Pareto survival."""
-
-    population_size: int = field(
-        default=6, metadata=_doc("N: policies in the population, one offspring each per generation")
-    )
-    refine_steps: int = field(
-        default=40_960,
-        metadata=_doc("env steps of PPO refinement per offspring (one generation)"),
-    )
-    mutation_scale: float = field(
-        default=0.1,
-        metadata=_doc("sigma: std of the Gaussian step of a preference within the simplex"),
-    )
-
-    def __post_init__(self) -> None:
-        for name in ("population_size", "refine_steps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise ValueError(f"{name}: expected a positive integer, got {value!r}")
-        if not (math.isfinite(self.mutation_scale) and self.mutation_scale >= 0):
-            raise ValueError(
-                f"mutation_scale: expected a finite value >= 0, got {self.mutation_scale}"
-            )
 
 
 # --- pure pieces ------------------------------------------------------------------------------

@@ -82,10 +82,9 @@ Where this implementation differs, and why:
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -95,6 +94,7 @@ from numpy.typing import ArrayLike, NDArray
 import mo_metrics
 from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
 from pgmm.archive import ParetoArchive
+from pgmm.config import PGMORLConfig
 from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
 from pgmm.prediction import fit_hyperbolic
 from pgmm.selection import select_tasks
@@ -117,111 +117,6 @@ _DUPLICATE_TOL = 1e-3  # PGMORL: a candidate this close to a tried preference is
 _DISTINCT_TOL = 1e-5  # PGMORL: preferences this close count as one when fitting
 _MIN_DISTINCT = 4  # PGMORL: the neighbourhood grows until it holds more than 3 preferences
 _CANDIDATE_ANGLE = math.pi / 4.0  # PGMORL: candidates lie within 45° of the last preference
-
-
-def _doc(text: str) -> dict[str, str]:
-    return {"doc": text}
-
-
-@dataclass(frozen=True)
-class PGMORLConfig:
-    """PGMORL (Xu et al., 2020) on top of the PPO core; defaults from its reference code."""
-
-    num_tasks: int | None = field(
-        default=None,
-        metadata=_doc(
-            "n: (policy, preference) pairs trained per generation and warm-up preferences "
-            "(None: PGMORL's 6 for two objectives, 15 for three)"
-        ),
-    )
-    warmup_steps: int = field(
-        default=655_360,
-        metadata=_doc("env steps per policy in the warm-up stage (PGMORL: 80 iterations x 8192)"),
-    )
-    update_steps: int = field(
-        default=163_840,
-        metadata=_doc(
-            "env steps per selected policy between two task selections (PGMORL: 20 x 8192)"
-        ),
-    )
-    num_buffers: int | None = field(
-        default=None,
-        metadata=_doc(
-            "performance buffers: angular sectors (2 objectives) or lattice of step "
-            "1/(this-1) of directions (3+) (None: PGMORL's 100 for two, 20 for three)"
-        ),
-    )
-    buffer_size: int = field(
-        default=2, metadata=_doc("policies kept per performance buffer (PGMORL: 2)")
-    )
-    weight_candidates: int = field(
-        default=7, metadata=_doc("candidate preferences per population member (PGMORL: 7)")
-    )
-    candidate_divisions: int = field(
-        default=8,
-        metadata=_doc("3+ objectives: candidates on the lattice of step 1/this (PGMORL: 8)"),
-    )
-    eta: float | None = field(
-        default=None,
-        metadata=_doc(
-            "η: weight of sparsity in H - η·S (None: PGMORL's 1 for two objectives, 1e6 for "
-            "three, in raw units)"
-        ),
-    )
-    metric_units: str = field(
-        default="raw",
-        metadata=_doc(
-            "units of H - η·S: 'raw' returns (PGMORL) or 'normalised' (dimensionless, as "
-            "pg-meta-morl)"
-        ),
-    )
-    neighbourhood_threshold: float = field(
-        default=0.1,
-        metadata=_doc("initial relative radius of a policy's neighbourhood in F (PGMORL: 0.1)"),
-    )
-    neighbourhood_sigma: float = field(
-        default=0.03,
-        metadata=_doc("initial width of the Gaussian weighting of neighbours (PGMORL: 0.03)"),
-    )
-
-    def __post_init__(self) -> None:
-        for name in ("warmup_steps", "update_steps", "buffer_size", "candidate_divisions"):
-            _check_positive_int(self, name)
-        for name in ("num_tasks", "num_buffers"):
-            if getattr(self, name) is not None:
-                _check_positive_int(self, name)
-        if self.num_buffers is not None and self.num_buffers < 2:
-            raise ValueError(f"num_buffers: expected at least 2 or None, got {self.num_buffers}")
-        if self.weight_candidates < 2:
-            raise ValueError(
-                f"weight_candidates: expected at least 2, got {self.weight_candidates}"
-            )
-        if self.eta is not None and not (math.isfinite(self.eta) and self.eta >= 0):
-            raise ValueError(f"eta: expected a finite value >= 0 or None, got {self.eta}")
-        if self.metric_units not in ("raw", "normalised"):
-            raise ValueError(
-                f"metric_units: expected 'raw' or 'normalised', got {self.metric_units!r}"
-            )
-        for name in ("neighbourhood_threshold", "neighbourhood_sigma"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: expected a positive value, got {value}")
-
-    def resolved(self, reward_dim: int) -> PGMORLConfig:
-        """This config with every ``None`` replaced by PGMORL's value for ``reward_dim``."""
-        two = reward_dim == 2
-        return dataclasses.replace(
-            self,
-            num_tasks=self.num_tasks if self.num_tasks is not None else (6 if two else 15),
-            num_buffers=self.num_buffers if self.num_buffers is not None else (100 if two else 20),
-            eta=self.eta if self.eta is not None else (1.0 if two else 1e6),
-        )
-
-
-def _check_positive_int(obj: Any, name: str) -> None:
-    value = getattr(obj, name)
-    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
 
 
 # --- performance buffers ----------------------------------------------------------------------
