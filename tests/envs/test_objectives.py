@@ -180,3 +180,41 @@ def test_set_state_moves_the_reference_of_the_next_step():
     assert abs(info["x_velocity"]) < 1.0  # measured from x = 3, not from the reset's x = 0
     with pytest.raises(ValueError, match=r"qpos and qvel must have shapes \(6,\) and \(6,\)"):
         env.set_state(qpos[:5], qvel)
+
+
+def test_half_cheetah_scalar_outcome_is_bit_identical_to_the_batched_functions():
+    # The single cheetah computes its step's outcome on Python floats; the vector env calls the
+    # batched functions. Compare the two on random and extreme states, bit for bit.
+    env = gymnasium.make("mo-HalfCheetah-v2").unwrapped
+    data, dt = env.data, env.dt
+    rng = np.random.default_rng(0)
+    extremes = [0.0, -0.0, 4.0 * dt, 0.87, -0.88, 1e300, np.nan, np.inf, -np.inf]
+    for _ in range(400):
+        before = rng.normal(size=9)
+        qpos = before + rng.normal(scale=5.0 * dt, size=9)
+        qvel = rng.normal(scale=10.0, size=9)
+        ctrl = rng.uniform(-1.0, 1.0, size=6)
+        for values in (before, qpos, qvel):
+            mask = rng.random(values.size) < 0.15
+            values[mask] = rng.choice(extremes, size=mask.sum())
+        ctrl[rng.random(6) < 0.2] = rng.choice([-1.0, 0.0, 1.0])
+        data.qpos[:], data.qvel[:], data.ctrl[:] = qpos, qvel, ctrl
+        outcomes = []
+        for outcome in (
+            mo_mujoco_envs.MOHalfCheetahEnv._outcome,
+            mo_mujoco_envs.MOMujocoEnv._outcome,
+        ):
+            env._before = before.copy()
+            outcomes.append(outcome(env, data.ctrl))
+            assert env._before.tobytes() == data.qpos.tobytes()
+        (obs, reward, terminated, info), (obs_b, reward_b, terminated_b, info_b) = outcomes
+        assert obs.tobytes() == obs_b.tobytes()
+        assert not np.shares_memory(obs, data.qpos)
+        assert not np.shares_memory(obs, data.qvel)
+        assert reward.dtype == reward_b.dtype
+        assert reward.tobytes() == reward_b.tobytes()
+        assert type(terminated) is bool
+        assert terminated is terminated_b
+        assert list(info) == list(info_b)
+        for key in info:
+            assert np.float64(info[key]).tobytes() == np.float64(info_b[key]).tobytes(), key

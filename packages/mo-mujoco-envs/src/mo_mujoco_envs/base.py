@@ -249,11 +249,11 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         if self.clip_actions:
             clipped = self._clipped
             np.maximum(action, self._action_low, out=clipped)
-            # Only NaN survives the lower bound; a sum of squares of numbers bounded below is
-            # never NaN otherwise (at worst inf), so a dot product is the fast test.
+            np.minimum(clipped, self._action_high, out=clipped)
+            # Only NaN survives clipping; of bounded numbers, a dot product is the fast test.
             if math.isnan(clipped.dot(clipped)):
                 raise ValueError(f"action must not contain NaN, got {action}")
-            np.minimum(clipped, self._action_high, out=ctrl)
+            ctrl[:] = clipped
         else:
             if not np.isfinite(action).all():
                 raise ValueError(f"action must be finite, got {action}")
