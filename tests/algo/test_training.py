@@ -278,3 +278,24 @@ def test_surrogate_improvement_is_zero_for_an_unchanged_policy():
     assert delta.shape == (3, 2)
     np.testing.assert_allclose(delta, 0.0, atol=1e-4)
     bench.close()
+
+
+def test_adapted_copy_i_learns_for_preference_i():
+    """adapt_to_tasks keeps policy i, its data and preference i aligned: with opposite
+    preferences, each copy improves its own objective more than the other copy does."""
+    from pgmm.algorithms.meta_rl import adapt_to_tasks
+    from pgmm.workbench import Workbench
+
+    ppo = PPOConfig(steps_per_task=400, num_envs=4, num_minibatches=4, learning_rate=3e-3)
+    bench = Workbench(RunConfig(env_id="mo-ToyPointMass-v0", total_steps=100_000, seed=3), ppo)
+    meta = bench.new_policy(1)
+    preferences = np.array([[1.0, 0.0], [0.0, 1.0]])
+    tasks = adapt_to_tasks(bench, meta, preferences, adaptation_updates=4)
+    before = bench.evaluate(meta)[0]
+    after = bench.evaluate(tasks.policy)
+    gain = after - before
+    assert gain[0, 0] > gain[1, 0]
+    assert gain[1, 1] > gain[0, 1]
+    assert tasks.batch.num_policies == 2
+    np.testing.assert_array_equal(tasks.preferences, preferences)
+    bench.close()
