@@ -299,3 +299,10 @@ def test_adapted_copy_i_learns_for_preference_i():
     assert tasks.batch.num_policies == 2
     np.testing.assert_array_equal(tasks.preferences, preferences)
     bench.close()
+
+
+def test_a_refused_budget_leaves_no_run_folder_behind(tmp_path):
+    with pytest.raises(ValueError, match="less than one iteration"):
+        train(settings("ra", total_steps=100), tmp_path / "run", progress="none")
+    assert not (tmp_path / "run").exists()
+    train(settings("ra"), tmp_path / "run", progress="none")  # the same folder works afterwards

@@ -164,28 +164,65 @@ def train(
     stream = sys.stderr if stream is None else stream
     # Build (and so validate) everything before the run folder is created.
     bench, algorithm = build(settings)
-    folder: RunFolder | None = None
-    if out is not None:
-        folder = RunFolder.open(out) if resume else RunFolder.create(out, settings.to_dict())
-    metrics: list[dict[str, float]] = []
-    if resume:
-        assert folder is not None
-        folder.update_config(settings.to_dict())
-        if folder.has_checkpoint:
-            state = folder.load_checkpoint()
-            algorithm.load_state_dict(state["algorithm"])
-            bench.load_state_dict(state["workbench"])
-            metrics = [dict(row) for row in state["metrics"]]
-            # A kill between the checkpoint and the files derived from it leaves those stale.
-            _save(folder, bench, algorithm, metrics)
-    cost = algorithm.iteration_cost()
     total = settings.run.total_steps
-    if bench.counters.learning_steps == 0 and cost > total:
-        raise ValueError(
-            f"--total-steps: {total} is less than one iteration of {settings.algo} "
-            f"({cost} learning steps); raise it, or lower --steps-per-task or the number of "
-            "policies trained per iteration"
+    try:
+        cost = algorithm.iteration_cost()
+        if not resume and cost > total:
+            raise ValueError(
+                f"--total-steps: {total} is less than one iteration of {settings.algo} "
+                f"({cost} learning steps); raise it, or lower --steps-per-task or the number of "
+                "policies trained per iteration"
+            )
+        folder: RunFolder | None = None
+        if out is not None:
+            folder = RunFolder.open(out) if resume else RunFolder.create(out, settings.to_dict())
+        metrics: list[dict[str, float]] = []
+        if resume:
+            assert folder is not None
+            folder.update_config(settings.to_dict())
+            if folder.has_checkpoint:
+                state = folder.load_checkpoint()
+                algorithm.load_state_dict(state["algorithm"])
+                bench.load_state_dict(state["workbench"])
+                metrics = [dict(row) for row in state["metrics"]]
+                # A kill between the checkpoint and the files derived from it leaves them stale.
+                _save(folder, bench, algorithm, metrics)
+        _run_iterations(
+            bench,
+            algorithm,
+            folder,
+            metrics,
+            total,
+            progress=progress,
+            stream=stream,
+            tensorboard=tensorboard,
+            max_iterations=max_iterations,
         )
+    finally:
+        bench.close()
+    return TrainResult(
+        archive=algorithm.archive,
+        meta_policy_state=algorithm.meta_policy_state(),
+        metrics=metrics,
+        learning_steps=bench.counters.learning_steps,
+        eval_steps=bench.counters.eval_steps,
+        run_folder=None if out is None else Path(out),
+    )
+
+
+def _run_iterations(
+    bench: Workbench,
+    algorithm: Algorithm,
+    folder: RunFolder | None,
+    metrics: list[dict[str, float]],
+    total: int,
+    *,
+    progress: str,
+    stream: TextIO,
+    tensorboard: bool,
+    max_iterations: int | None,
+) -> None:
+    """Iterate while the next iteration fits in the budget, saving the run after each one."""
     writer = _tensorboard_writer(folder) if tensorboard else None
     bar = _progress_bar(total, bench.counters.learning_steps, stream) if progress == "bar" else None
     started = time.perf_counter() - (metrics[-1]["wall_seconds"] if metrics else 0.0)
@@ -214,15 +251,6 @@ def train(
             bar.close()
         if writer is not None:
             writer.close()
-        bench.close()
-    return TrainResult(
-        archive=algorithm.archive,
-        meta_policy_state=algorithm.meta_policy_state(),
-        metrics=metrics,
-        learning_steps=bench.counters.learning_steps,
-        eval_steps=bench.counters.eval_steps,
-        run_folder=None if folder is None else folder.path,
-    )
 
 
 def _metrics_row(bench: Workbench, algorithm: Algorithm, wall: float) -> dict[str, float]:
