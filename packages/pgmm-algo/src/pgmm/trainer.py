@@ -139,7 +139,11 @@ def build(settings: Settings) -> tuple[Workbench, Algorithm]:
             "algorithms archive policies updated after their last rollout); use 'evaluate'"
         )
     bench = Workbench(settings.run, settings.ppo)
-    algorithm = algorithm_spec(settings.algo).build(bench, settings.algorithm)
+    try:
+        algorithm = algorithm_spec(settings.algo).build(bench, settings.algorithm)
+    except BaseException:
+        bench.close()
+        raise
     return bench, algorithm
 
 
