@@ -87,20 +87,21 @@ PRESETS = {
         adaptation_preferences=30,
         adaptation_iterations=15,
     ),
-    # Small enough for a 2-core machine in well under an hour: short rollouts, one env.
+    # Small enough for a 2-core machine in well under an hour (about 25 minutes here): one
+    # env, two seeds, 800k steps per run with the default PPO setting.
     "quick": Preset(
         envs=("mo-HalfCheetah-v2",),
         algos=("ra", "moead", "meta-morl", "pg-meta-morl"),
         seeds=2,
-        total_steps={"mo-HalfCheetah-v2": 240_000},
-        ppo={"steps_per_task": 1024, "num_minibatches": 16},
+        total_steps={"mo-HalfCheetah-v2": 800_000},
+        ppo={},
         adaptation_preferences=30,
         adaptation_iterations=5,
         # PGMORL's and NSGA-II's schedules are in env steps per policy; shrink them with the
-        # budget (40k steps per policy) so that both get past their first stage.
+        # budget (about 133k steps per policy) so that both get past their first stage.
         algorithm_configs={
-            "pgmorl": {"warmup_steps": 8192, "update_steps": 4096},
-            "nsga2": {"refine_steps": 4096},
+            "pgmorl": {"warmup_steps": 24_576, "update_steps": 8192},
+            "nsga2": {"refine_steps": 8192},
         },
     ),
 }
