@@ -48,7 +48,7 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
-from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import NSGA2Config
 from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
@@ -246,20 +246,14 @@ class NSGA2:
         if not self.parents:
             self.parents = self._individuals(bench.evaluate(self.policy))
             self._breed()
-        weights = torch.as_tensor(self.preferences, dtype=torch.float32)
-        bench.ppo_iteration(
-            self.policy, self.optimizer, weights, where=f"NSGA-II generation {self.generation}"
-        )
-        objectives = bench.evaluate(self.policy)
-        self.archive.add(
-            archive_entries(
-                bench,
-                self.policy,
-                self.preferences,
-                objectives,
-                iteration=self.iteration,
-                origin="nsga2",
-            )
+        objectives = train_and_archive(
+            bench,
+            self.policy,
+            self.optimizer,
+            self.preferences,
+            self.archive,
+            iteration=self.iteration,
+            origin="nsga2",
         )
         self.iteration += 1
         self.stage_iteration += 1

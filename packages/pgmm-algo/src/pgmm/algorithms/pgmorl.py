@@ -92,7 +92,7 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
-from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import PGMORLConfig
 from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
@@ -549,19 +549,14 @@ class PGMORL:
                 self.preferences, bench.evaluate(self.policy), [-1] * self.num_tasks
             )
             self.row_nodes = roots.tolist()
-        stage = "warm-up" if self.generation == 0 else f"generation {self.generation}"
-        weights = torch.as_tensor(self.preferences, dtype=torch.float32)
-        bench.ppo_iteration(self.policy, self.optimizer, weights, where=f"PGMORL {stage}")
-        objectives = bench.evaluate(self.policy)
-        self.archive.add(
-            archive_entries(
-                bench,
-                self.policy,
-                self.preferences,
-                objectives,
-                iteration=self.iteration,
-                origin="warm-up" if self.generation == 0 else "evolution",
-            )
+        objectives = train_and_archive(
+            bench,
+            self.policy,
+            self.optimizer,
+            self.preferences,
+            self.archive,
+            iteration=self.iteration,
+            origin="warm-up" if self.generation == 0 else "evolution",
         )
         self.iteration += 1
         self.stage_iteration += 1
