@@ -127,13 +127,17 @@ def test_envs_lists_the_seven_benchmarks(capsys):
     out = capsys.readouterr().out
     for env_id in ("mo-HalfCheetah-v2", "mo-Hopper-v3", "mo-Humanoid-v2"):
         assert env_id in out
+    assert "run, jump, energy" in out
 
 
 def test_train_on_a_real_env(tmp_path, capsys):
     argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "512", "--out",
             str(tmp_path / "c"), "--quiet", *TINY]  # fmt: skip
     assert main(argv) == 0
-    assert "hypervolume" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "hypervolume" in out
+    header = next(line for line in out.splitlines() if line.strip().startswith("#"))
+    assert header.split()[-3:] == ["run", "energy", "step"]  # the env's objective names
 
 
 def test_resume_keeps_the_new_budget_and_refuses_other_changes(tmp_path, capsys):

@@ -39,6 +39,7 @@ import numpy as np
 
 import mo_metrics
 from pgmm.config import PPOConfig, RunConfig
+from pgmm.envs import env_dims
 from pgmm.runs import RunFolder, atomic_write_text
 from pgmm.trainer import Settings, algorithm_spec
 
@@ -434,8 +435,11 @@ def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
                 ax.scatter(front[:, 0], front[:, 1], front[:, 2], s=10, label=label)
             else:
                 ax.scatter(front[:, 0], front[:, 1], s=12, label=label)
-        ax.set_xlabel("objective 1")
-        ax.set_ylabel("objective 2")
+        names = env_dims(env).objective_names
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(names[1])
+        if m == 3:
+            ax.set_zlabel(names[2])
         ax.set_title(f"{env}: non-dominated objective vectors")
         if plotted:
             ax.legend()

@@ -257,7 +257,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         f"{result.eval_steps} evaluation steps"
     )
     print(f"Pareto front ({len(archive)} policies):")
-    print(front_table(archive))
+    print(front_table(archive, _objective_names(settings.run.env_id)))
     print(
         f"hypervolume {archive.hypervolume(positive_only=positive):.6g}, "
         f"sparsity {archive.sparsity(positive_only=positive):.6g}"
@@ -277,6 +277,12 @@ def _note_short_rollouts(settings: Settings) -> None:
             "of an episode (raise --steps-per-task or lower --num-envs)",
             file=sys.stderr,
         )
+
+
+def _objective_names(env_id: str) -> tuple[str, ...]:
+    from pgmm.envs import env_dims
+
+    return env_dims(env_id).objective_names
 
 
 def _check_env(env_id: str) -> None:
@@ -341,7 +347,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     settings = Settings.from_dict(run.config())
     positive = settings.run.positive_front_only
     print(f"re-evaluated {len(archive)} non-dominated policies ({args.episodes} episode(s) each):")
-    print(front_table(archive))
+    print(front_table(archive, _objective_names(settings.run.env_id)))
     print(
         f"hypervolume {archive.hypervolume(positive_only=positive):.6g}, "
         f"sparsity {archive.sparsity(positive_only=positive):.6g}"

@@ -44,6 +44,7 @@ class EnvDims:
     act_dim: int
     reward_dim: int
     max_episode_steps: int | None
+    objective_names: tuple[str, ...]
 
 
 def env_dims(env_id: str) -> EnvDims:
@@ -51,11 +52,15 @@ def env_dims(env_id: str) -> EnvDims:
     check_env_id(env_id)
     env = gymnasium.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
     try:
+        m = int(env.reward_dim)
+        robot = getattr(env, "env_class", None)  # our MuJoCo envs name their objectives
+        names = tuple(robot.reward_names()) if hasattr(robot, "reward_names") else ()
         return EnvDims(
             obs_dim=int(np.prod(env.single_observation_space.shape)),
             act_dim=int(np.prod(env.single_action_space.shape)),
             reward_dim=int(env.reward_dim),
             max_episode_steps=gymnasium.registry[env_id].max_episode_steps,
+            objective_names=names if len(names) == m else tuple(f"F{i + 1}" for i in range(m)),
         )
     finally:
         env.close()
@@ -68,14 +73,14 @@ def reward_dim_of(env_id: str) -> int:
 
 def describe_envs() -> str:
     """A table of the trainable environments: id, objectives, observation/action sizes, horizon."""
-    rows = [("id", "objectives", "obs", "act", "max steps")]
+    rows = [("id", "objectives", "obs", "act", "max steps")]  # objectives: their names
     for env_id in trainable_env_ids():
         dims = env_dims(env_id)
         horizon = dims.max_episode_steps
         rows.append(
             (
                 env_id,
-                str(dims.reward_dim),
+                ", ".join(dims.objective_names),
                 str(dims.obs_dim),
                 str(dims.act_dim),
                 "-" if horizon is None else str(horizon),

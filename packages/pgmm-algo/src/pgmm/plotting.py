@@ -10,6 +10,12 @@ from pgmm.archive import ParetoArchive
 from pgmm.runs import RunFolder
 
 
+def _objective_names(run: RunFolder) -> tuple[str, ...]:
+    from pgmm.envs import env_dims
+
+    return env_dims(run.config()["run"]["env_id"]).objective_names
+
+
 def plot_run(run: RunFolder, out: str | Path) -> Path:
     """Write a two-panel PNG: the archive's objective vectors (2-D or 3-D) and HV/S curves."""
     import matplotlib
@@ -18,6 +24,7 @@ def plot_run(run: RunFolder, out: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     archive = ParetoArchive.from_json_dict(run.load_archive())
+    names = _objective_names(run)
     metrics = run.load_metrics()
     objectives = archive.objectives
     m = archive.reward_dim
@@ -26,15 +33,15 @@ def plot_run(run: RunFolder, out: str | Path) -> Path:
         ax = fig.add_subplot(1, 2, 1, projection="3d")
         if len(objectives):
             ax.scatter(objectives[:, 0], objectives[:, 1], objectives[:, 2], s=14)
-        ax.set_zlabel("objective 3")
+        ax.set_zlabel(names[2])
     else:
         ax = fig.add_subplot(1, 2, 1)
         if len(objectives):
             order = np.argsort(objectives[:, 0])
             ax.plot(objectives[order, 0], objectives[order, 1], "o-", ms=4, lw=0.8)
         ax.grid(alpha=0.3)
-    ax.set_xlabel("objective 1")
-    ax.set_ylabel("objective 2")
+    ax.set_xlabel(names[0])
+    ax.set_ylabel(names[1])
     ax.set_title(f"Pareto archive ({len(archive)} policies)")
 
     left = fig.add_subplot(1, 2, 2)

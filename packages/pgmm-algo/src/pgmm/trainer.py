@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, TextIO
@@ -327,10 +327,11 @@ def _tensorboard_writer(folder: RunFolder | None) -> Any:
     return SummaryWriter(log_dir=str(folder.path / "tensorboard"))
 
 
-def front_table(archive: ParetoArchive) -> str:
+def front_table(archive: ParetoArchive, objective_names: Sequence[str] | None = None) -> str:
     """A plain-text table of the archive: preference, objective vector, step found."""
     m = archive.reward_dim
-    header = ["#"] + [f"w{i + 1}" for i in range(m)] + [f"F{i + 1}" for i in range(m)] + ["step"]
+    names = list(objective_names) if objective_names else [f"F{i + 1}" for i in range(m)]
+    header = ["#"] + [f"w{i + 1}" for i in range(m)] + names + ["step"]
     rows = []
     order = np.argsort(-archive.objectives[:, 0]) if len(archive) else []
     for rank, idx in enumerate(order):
