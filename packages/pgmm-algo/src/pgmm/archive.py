@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
-from pgmm.prediction import _finite_vector, _non_negative_int, _reward_dim
+from pgmm._validation import check_non_negative_int, check_reward_dim, finite_vector
 
 __all__ = ["ArchiveEntry", "ParetoArchive"]
 
@@ -74,14 +74,14 @@ class ArchiveEntry:
     id: int = -1
 
     def __post_init__(self) -> None:
-        objectives = _finite_vector(self.objectives, "objectives")
-        preference = _finite_vector(self.preference, "preference", objectives.shape[0])
+        objectives = finite_vector(self.objectives, "objectives")
+        preference = finite_vector(self.preference, "preference", objectives.shape[0])
         for array in (objectives, preference):
             array.flags.writeable = False
         object.__setattr__(self, "objectives", objectives)
         object.__setattr__(self, "preference", preference)
-        object.__setattr__(self, "step", _non_negative_int(self.step, "step"))
-        object.__setattr__(self, "iteration", _non_negative_int(self.iteration, "iteration"))
+        object.__setattr__(self, "step", check_non_negative_int(self.step, "step"))
+        object.__setattr__(self, "iteration", check_non_negative_int(self.iteration, "iteration"))
         if not isinstance(self.origin, str):
             raise ValueError(f"origin: expected a string, got {self.origin!r}")
         if isinstance(self.id, bool) or not isinstance(self.id, int | np.integer):
@@ -142,15 +142,15 @@ class ParetoArchive:
         ref_point: ArrayLike | None = None,
         max_size: int | None = None,
     ) -> None:
-        self._m = _reward_dim(reward_dim)
+        self._m = check_reward_dim(reward_dim)
         if ref_point is None:
             ref = np.zeros(self._m)
         else:
-            ref = _finite_vector(ref_point, "ref_point", self._m)
+            ref = finite_vector(ref_point, "ref_point", self._m)
         ref.flags.writeable = False
         self._ref = ref
         if max_size is not None:
-            max_size = _non_negative_int(max_size, "max_size")
+            max_size = check_non_negative_int(max_size, "max_size")
             if max_size == 0:
                 raise ValueError("max_size: expected a positive integer or None, got 0")
         self._max_size = max_size
@@ -324,7 +324,7 @@ class ParetoArchive:
                 data["reward_dim"], ref_point=data["ref_point"], max_size=data["max_size"]
             )
             entries = [ArchiveEntry(**item) for item in data["entries"]]
-            next_id = _non_negative_int(data["next_id"], "next_id")
+            next_id = check_non_negative_int(data["next_id"], "next_id")
         except (KeyError, TypeError) as error:
             raise ValueError(f"data: malformed ParetoArchive data ({error!r})") from None
         points = np.stack([e.objectives for e in entries]) if entries else archive._objectives

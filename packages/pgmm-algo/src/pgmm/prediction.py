@@ -44,7 +44,6 @@ Choices where the paper is silent (each is a keyword option):
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -52,6 +51,15 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
+
+from pgmm._validation import (
+    check_non_negative_int,
+    check_positive,
+    check_reward_dim,
+    finite_matrix,
+    finite_vector,
+    preference_matrix,
+)
 
 __all__ = [
     "HyperbolicFit",
@@ -189,8 +197,8 @@ def fit_hyperbolic(
     >>> fit_hyperbolic([0.5, 0.5, 0.5], [1.0, 2.0, 3.0]).kind  # one preference: constant
     'constant'
     """
-    x = _finite_vector(w, "w")
-    y = _finite_vector(delta, "delta")
+    x = finite_vector(w, "w")
+    y = finite_vector(delta, "delta")
     if x.shape != y.shape:
         raise ValueError(f"delta: expected shape {x.shape} like w, got {y.shape}")
     if x.size == 0:
@@ -200,7 +208,7 @@ def fit_hyperbolic(
     if sample_weight is None:
         sqrt_weight = np.ones_like(x)
     else:
-        weight = _finite_vector(sample_weight, "sample_weight")
+        weight = finite_vector(sample_weight, "sample_weight")
         if weight.shape != x.shape or (weight < 0).any() or not weight.any():
             raise ValueError(
                 f"sample_weight: expected {x.size} non-negative weights, not all zero, "
@@ -209,9 +217,9 @@ def fit_hyperbolic(
         sqrt_weight = np.sqrt(weight)
 
     centre = float(np.median(y))
-    spread = _spread(y) if y_scale is None else _positive(y_scale, "y_scale")
+    spread = _spread(y) if y_scale is None else check_positive(y_scale, "y_scale")
     yn = (y - centre) / spread
-    fn_scale = _RELATIVE_F_SCALE if f_scale is None else _positive(f_scale, "f_scale") / spread
+    fn_scale = _RELATIVE_F_SCALE if f_scale is None else check_positive(f_scale, "f_scale") / spread
     lower, upper = _normalised_bounds(x, yn, bounds, centre, spread)
 
     distinct = np.unique(np.round(x / _DISTINCT_TOL)).size
@@ -355,7 +363,7 @@ class TaskBuffer:
     """
 
     def __init__(self, reward_dim: int) -> None:
-        self._m = _reward_dim(reward_dim)
+        self._m = check_reward_dim(reward_dim)
         self._size = 0
         self._preferences = np.empty((0, self._m))
         self._base = np.empty((0, self._m))
@@ -403,13 +411,13 @@ class TaskBuffer:
         iteration : int or array_like of k ints
             Training iteration (non-negative) of these tuples, one for all or one each.
         """
-        prefs = _preference_matrix(preferences, "preferences", self._m)
+        prefs = preference_matrix(preferences, "preferences", self._m)
         k = prefs.shape[0]
-        adapted = _finite_matrix(adapted_objectives, "adapted_objectives", self._m, rows=k)
+        adapted = finite_matrix(adapted_objectives, "adapted_objectives", self._m, rows=k)
         base = np.asarray(base_objectives, dtype=np.float64)
         if base.ndim == 1:
-            base = np.broadcast_to(_finite_vector(base, "base_objectives", self._m), (k, self._m))
-        base = _finite_matrix(base, "base_objectives", self._m, rows=k)
+            base = np.broadcast_to(finite_vector(base, "base_objectives", self._m), (k, self._m))
+        base = finite_matrix(base, "base_objectives", self._m, rows=k)
         iterations = _iterations(iteration, k)
         self._reserve(self._size + k)
         rows = slice(self._size, self._size + k)
@@ -539,13 +547,13 @@ class ImprovementModel:
         f_scale: float | ArrayLike | None = None,
         scale: ArrayLike | None = None,
     ) -> None:
-        self._m = None if reward_dim is None else _reward_dim(reward_dim)
+        self._m = None if reward_dim is None else check_reward_dim(reward_dim)
         if window is not None:
-            window = _non_negative_int(window, "window")
+            window = check_non_negative_int(window, "window")
             if window == 0:
                 raise ValueError("window: expected a positive number of iterations or None, got 0")
         self.window = window
-        self.min_preferences = _non_negative_int(min_preferences, "min_preferences")
+        self.min_preferences = check_non_negative_int(min_preferences, "min_preferences")
         if loss not in _LOSSES:
             raise ValueError(f"loss: expected one of {_LOSSES}, got {loss!r}")
         self.loss = loss
@@ -621,7 +629,7 @@ class ImprovementModel:
     def predict_improvement(self, preferences: ArrayLike) -> NDArray[np.float64]:
         """``Δ(ω)`` for each row of ``preferences`` ``[K, m]``, raw units, shape ``[K, m]``."""
         fits = self.fits
-        prefs = _preference_matrix(preferences, "preferences", len(fits))
+        prefs = preference_matrix(preferences, "preferences", len(fits))
         return np.stack([fit(prefs[:, i]) for i, fit in enumerate(fits)], axis=1)
 
     def predict(self, base_objectives: ArrayLike, preferences: ArrayLike) -> NDArray[np.float64]:
@@ -634,7 +642,7 @@ class ImprovementModel:
         preferences : array_like, shape (K, m)
             Candidate preferences on the simplex.
         """
-        base = _finite_vector(base_objectives, "base_objectives", len(self.fits))
+        base = finite_vector(base_objectives, "base_objectives", len(self.fits))
         return base + self.predict_improvement(preferences)
 
     __call__ = predict
@@ -644,19 +652,7 @@ Predictor = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.floa
 """``predictor(base_objectives [m], preferences [K, m]) -> predicted objectives [K, m]``."""
 
 
-# --- validation helpers, shared by archive.py and selection.py -----------------------------------
-
-
-def _reward_dim(value: Any, name: str = "reward_dim") -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 2:
-        raise ValueError(f"{name}: expected an integer >= 2, got {value!r}")
-    return int(value)
-
-
-def _non_negative_int(value: Any, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-        raise ValueError(f"{name}: expected a non-negative integer, got {value!r}")
-    return int(value)
+# --- validation helpers of this module --------------------------------------------------------
 
 
 def _per_objective(value: Any, name: str, m: int) -> tuple[float | None, ...]:
@@ -667,67 +663,15 @@ def _per_objective(value: Any, name: str, m: int) -> tuple[float | None, ...]:
         array = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,))
     except ValueError:
         raise ValueError(f"{name}: expected a scalar or {m} values, got {value!r}") from None
-    return tuple(_positive(v, name) for v in array)
+    return tuple(check_positive(v, name) for v in array)
 
 
 def _iterations(value: Any, rows: int) -> NDArray[np.int64]:
     if np.ndim(value) == 0:
-        return np.full(rows, _non_negative_int(value, "iteration"), dtype=np.int64)
+        return np.full(rows, check_non_negative_int(value, "iteration"), dtype=np.int64)
     array = np.asarray(value)
     if array.shape != (rows,) or not np.issubdtype(array.dtype, np.integer) or (array < 0).any():
         raise ValueError(
             f"iteration: expected a non-negative integer or {rows} of them, got {value!r}"
         )
     return array.astype(np.int64)
-
-
-def _positive(value: Any, name: str) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = math.nan
-    if not (math.isfinite(number) and number > 0):
-        raise ValueError(f"{name}: expected a positive finite number, got {value!r}")
-    return number
-
-
-def _finite_vector(value: ArrayLike, name: str, length: int | None = None) -> NDArray[np.float64]:
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a 1-D array of numbers, got {value!r}") from None
-    if array.ndim != 1 or (length is not None and array.shape[0] != length):
-        expected = "(n,)" if length is None else f"({length},)"
-        raise ValueError(f"{name}: expected shape {expected}, got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name}: expected finite values, got {array.tolist()}")
-    return array
-
-
-def _finite_matrix(
-    value: ArrayLike, name: str, columns: int, rows: int | None = None
-) -> NDArray[np.float64]:
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a 2-D array of numbers") from None
-    if (
-        array.ndim != 2
-        or array.shape[1] != columns
-        or (rows is not None and array.shape[0] != rows)
-    ):
-        expected = f"({'n' if rows is None else rows}, {columns})"
-        raise ValueError(f"{name}: expected shape {expected}, got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name}: expected finite values")
-    return array
-
-
-def _preference_matrix(value: ArrayLike, name: str, columns: int) -> NDArray[np.float64]:
-    array = _finite_matrix(value, name, columns)
-    if (array < -1e-9).any() or not np.allclose(array.sum(axis=1), 1.0, atol=1e-6):
-        bad = int(np.flatnonzero((array < -1e-9).any(axis=1) | ~np.isclose(array.sum(1), 1.0))[0])
-        raise ValueError(
-            f"{name}: expected non-negative rows summing to 1, got row {bad}: {array[bad].tolist()}"
-        )
-    return array

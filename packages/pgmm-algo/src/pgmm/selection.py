@@ -42,14 +42,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
-from pgmm.prediction import (
-    ImprovementModel,
-    _finite_matrix,
-    _finite_vector,
-    _non_negative_int,
-    _preference_matrix,
-    _reward_dim,
+from pgmm._validation import (
+    check_non_negative_int,
+    check_reward_dim,
+    finite_matrix,
+    finite_vector,
+    preference_matrix,
 )
+from pgmm.prediction import ImprovementModel
 
 __all__ = ["SelectionResult", "candidate_preferences", "hybrid_metric", "select_tasks"]
 
@@ -113,8 +113,8 @@ def candidate_preferences(
            [0.5, 0.5],
            [1. , 0. ]])
     """
-    m = _reward_dim(m, "m")
-    M = _non_negative_int(M, "M")
+    m = check_reward_dim(m, "m")
+    M = check_non_negative_int(M, "M")
     if M == 0:
         raise ValueError("M: expected a positive number of candidates, got 0")
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
@@ -164,10 +164,10 @@ def hybrid_metric(
     >>> round(hybrid_metric(front, ref_point=[0, 0], eta=0.5, scale=[3, 3]), 6)  # 6/9 - 0.5 * 2/9
     0.555556
     """
-    ref = _finite_vector(ref_point, "ref_point")
+    ref = finite_vector(ref_point, "ref_point")
     m = ref.shape[0]
     array = np.asarray(points, dtype=np.float64)
-    z = _finite_matrix(array.reshape(0, m) if array.size == 0 else array, "points", m)
+    z = finite_matrix(array.reshape(0, m) if array.size == 0 else array, "points", m)
     factor = _scale(scale, m)
     eta = _non_negative_float(eta, "eta")
     z = (z - ref) / factor
@@ -239,16 +239,16 @@ def select_tasks(
     >>> result.indices.tolist(), result.predicted.tolist()
     ([2, 0], [[2.0, 2.0], [3.0, 1.0]])
     """
-    base = _finite_vector(base_objectives, "base_objectives")
+    base = finite_vector(base_objectives, "base_objectives")
     m = base.shape[0]
-    prefs = _preference_matrix(candidates, "candidates", m)
+    prefs = preference_matrix(candidates, "candidates", m)
     num = prefs.shape[0]
     archive = np.asarray(archive_objectives, dtype=np.float64)
     archive = archive.reshape(0, m) if archive.size == 0 else archive
-    archive = _finite_matrix(archive, "archive_objectives", m)
-    ref = np.zeros(m) if ref_point is None else _finite_vector(ref_point, "ref_point", m)
+    archive = finite_matrix(archive, "archive_objectives", m)
+    ref = np.zeros(m) if ref_point is None else finite_vector(ref_point, "ref_point", m)
     eta = _non_negative_float(eta, "eta")
-    n = _non_negative_int(n, "n")
+    n = check_non_negative_int(n, "n")
     if num == 0:
         raise ValueError("candidates: expected at least one candidate, got 0")
     if distinct and n > num:
@@ -342,7 +342,7 @@ def _auto_scale(points: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArra
 def _scale(value: ArrayLike | None, m: int) -> NDArray[np.float64]:
     if value is None:
         return np.ones(m)
-    factor = _finite_vector(value, "scale", m)
+    factor = finite_vector(value, "scale", m)
     if (factor <= 0).any():
         raise ValueError(f"scale: expected positive values, got {factor.tolist()}")
     return factor

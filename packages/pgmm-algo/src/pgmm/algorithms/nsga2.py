@@ -48,6 +48,7 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
+from pgmm._validation import finite_matrix
 from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import NSGA2Config
@@ -79,7 +80,7 @@ def nondominated_ranks(objectives: ArrayLike, /) -> NDArray[np.int64]:
     >>> nondominated_ranks([[1, 5], [2, 2], [3, 3], [1, 1], [0, 6], [2, 2]])
     array([0, 1, 0, 2, 0, 1])
     """
-    points = _points(objectives, "objectives")
+    points = finite_matrix(objectives, "objectives")
     ranks = np.full(points.shape[0], -1, dtype=np.int64)
     remaining = np.arange(points.shape[0])
     front = 0
@@ -104,7 +105,7 @@ def crowding_distance(objectives: ArrayLike, /) -> NDArray[np.float64]:
     >>> crowding_distance([[0, 10], [1, 6], [4, 5], [10, 0]])
     array([inf, 0.9, 1.5, inf])
     """
-    points = _points(objectives, "objectives")
+    points = finite_matrix(objectives, "objectives")
     n, m = points.shape
     distance = np.zeros(n)
     if n <= 2:
@@ -131,7 +132,7 @@ def nsga2_survivors(objectives: ArrayLike, n: int, /) -> NDArray[np.int64]:
     >>> nsga2_survivors(F, 5)
     array([0, 3, 2, 1, 4])
     """
-    points = _points(objectives, "objectives")
+    points = finite_matrix(objectives, "objectives")
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 0 <= n <= len(points):
         raise ValueError(f"n: expected an integer in [0, {len(points)}], got {n!r}")
     ranks = nondominated_ranks(points)
@@ -157,7 +158,7 @@ def project_to_simplex(points: ArrayLike, /) -> NDArray[np.float64]:
            [0.5 , 0.5 ],
            [0.65, 0.35]])
     """
-    v = _points(points, "points")
+    v = finite_matrix(points, "points")
     n, m = v.shape
     u = -np.sort(-v, axis=1)
     cumulative = np.cumsum(u, axis=1) - 1.0
@@ -181,7 +182,7 @@ def mutate_preferences(
     >>> w.shape, bool(np.allclose(w.sum(axis=1), 1.0)), bool((w >= 0).all())
     ((2, 2), True, True)
     """
-    w = _points(preferences, "preferences")
+    w = finite_matrix(preferences, "preferences")
     if not (math.isfinite(scale) and scale >= 0):
         raise ValueError(f"scale: expected a finite value >= 0, got {scale!r}")
     noise = rng.standard_normal(w.shape)
@@ -315,15 +316,3 @@ class NSGA2:
         self.optimizer.load_state_dict(state["optimizer"])
         self.parents = [Individual.from_state_dict(s) for s in state["parents"]]
         self.archive = restore_archive(**state["archive"])
-
-
-def _points(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a 2-D array of numbers, got {value!r}") from None
-    if array.ndim != 2:
-        raise ValueError(f"{name}: expected shape (n, m), got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name}: expected finite values")
-    return array

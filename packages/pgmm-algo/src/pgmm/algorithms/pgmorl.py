@@ -92,6 +92,7 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
+from pgmm._validation import finite_matrix, finite_vector
 from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import PGMORLConfig
@@ -171,9 +172,9 @@ def performance_buffer_ids(
     >>> performance_buffer_ids([[1.0, 3.0], [3.0, 1.0], [1.0, 0.0]], num_buffers=4)
     array([ 0,  3, -1])
     """
-    points = _points(objectives, "objectives")
+    points = finite_matrix(objectives, "objectives")
     n, m = points.shape
-    ref = np.zeros(m) if ref_point is None else _vector(ref_point, "ref_point", m)
+    ref = np.zeros(m) if ref_point is None else finite_vector(ref_point, "ref_point", m)
     if not isinstance(num_buffers, int | np.integer) or num_buffers < (1 if m == 2 else 2):
         raise ValueError(f"num_buffers: expected a positive integer, got {num_buffers!r}")
     f = points - ref
@@ -212,7 +213,7 @@ def performance_buffers(
     >>> performance_buffers(F, num_buffers=4, buffer_size=2)
     array([2, 0, 1])
     """
-    points = _points(objectives, "objectives")
+    points = finite_matrix(objectives, "objectives")
     if not isinstance(buffer_size, int | np.integer) or buffer_size <= 0:
         raise ValueError(f"buffer_size: expected a positive integer, got {buffer_size!r}")
     ids = performance_buffer_ids(points, num_buffers=num_buffers, ref_point=ref_point)
@@ -275,13 +276,17 @@ def candidate_weights(
     array([[1., 0.],
            [0., 1.]])
     """
-    w = _vector(centre, "centre")
+    w = finite_vector(centre, "centre")
     m = w.shape[0]
     if not np.isclose(w.sum(), 1.0) or (w < -1e-9).any():
         raise ValueError(f"centre: expected a preference on the simplex, got {w.tolist()}")
     if not isinstance(num, int | np.integer) or num < 2:
         raise ValueError(f"num: expected an integer >= 2, got {num!r}")
-    done = np.empty((0, m)) if tried is None else _points(tried, "tried", m)
+    done = (
+        np.empty((0, m))
+        if tried is None
+        else finite_matrix(tried, "tried", m, empty_any_width=True)
+    )
     if m == 2:
         return _candidates_2d(w, int(num), done)
     if rng is None:
@@ -355,8 +360,8 @@ def neighbourhood_weights(
     >>> mask, w.round(4)
     (array([ True,  True, False]), array([1.    , 0.0622, 0.    ]))
     """
-    points = _points(objectives, "objectives")
-    c = _vector(centre, "centre", points.shape[1])
+    points = finite_matrix(objectives, "objectives")
+    c = finite_vector(centre, "centre", points.shape[1])
     scale = np.maximum(np.abs(c), _SCALE_FLOOR)
     relative = (points - c) / scale
     mask = (np.abs(relative) < threshold).all(axis=1)
@@ -395,8 +400,8 @@ class OptimizationGraph:
         self, preferences: ArrayLike, objectives: ArrayLike, parents: ArrayLike
     ) -> NDArray[np.int64]:
         """Add nodes (``parents`` -1 for roots); returns their ids."""
-        prefs = _points(preferences, "preferences", self._m)
-        objs = _points(objectives, "objectives", self._m)
+        prefs = finite_matrix(preferences, "preferences", self._m, empty_any_width=True)
+        objs = finite_matrix(objectives, "objectives", self._m, empty_any_width=True)
         prev = np.asarray(parents, dtype=np.int64).reshape(-1)
         if not prefs.shape[0] == objs.shape[0] == prev.shape[0]:
             raise ValueError(
@@ -457,7 +462,7 @@ class OptimizationGraph:
     ) -> NDArray[np.float64]:
         """Predicted ``F(node) + Δ(ω)`` for each candidate preference, shape ``(c, m)``."""
         prefs, gains, weights = self.samples_around(node, threshold=threshold, sigma=sigma)
-        omega = _points(candidates, "candidates", self._m)
+        omega = finite_matrix(candidates, "candidates", self._m, empty_any_width=True)
         # PGMORL multiplies each residual by its weight: squared residuals by weight².
         delta = [
             fit_hyperbolic(prefs[:, i], gains[:, i], sample_weight=np.square(weights))(omega[:, i])
@@ -676,34 +681,3 @@ class PGMORL:
         self.population = [Member.from_state_dict(s) for s in state["population"]]
         self.offspring = [Member.from_state_dict(s) for s in state["offspring"]]
         self.archive = restore_archive(**state["archive"])
-
-
-# --- validation -------------------------------------------------------------------------------
-
-
-def _points(value: ArrayLike, name: str, columns: int | None = None) -> NDArray[np.float64]:
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a 2-D array of numbers, got {value!r}") from None
-    if array.ndim == 2 and array.shape[0] == 0 and columns is not None:
-        array = array.reshape(0, columns)
-    if array.ndim != 2 or (columns is not None and array.shape[1] != columns):
-        expected = f"(n, {'m' if columns is None else columns})"
-        raise ValueError(f"{name}: expected shape {expected}, got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name}: expected finite values")
-    return array
-
-
-def _vector(value: ArrayLike, name: str, length: int | None = None) -> NDArray[np.float64]:
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a 1-D array of numbers, got {value!r}") from None
-    if array.ndim != 1 or (length is not None and array.shape[0] != length):
-        expected = "(m,)" if length is None else f"({length},)"
-        raise ValueError(f"{name}: expected shape {expected}, got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name}: expected finite values, got {array.tolist()}")
-    return array
