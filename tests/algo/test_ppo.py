@@ -490,3 +490,28 @@ def test_ppo_learns_two_preferences_in_one_stack():
     assert np.all(after > 0.5), after  # the best possible is about 0.83
     assert objectives[0, 0] > objectives[1, 0] + 0.5
     assert objectives[1, 1] > objectives[0, 1] + 0.5
+
+
+def test_direct_fused_adam_step_is_bit_identical_to_torch_optim():
+    from pgmm.ppo import _AdamStep
+
+    config = PPOConfig()
+    policies = [StackedPolicy(3, 4, 2, 2, generator=torch.Generator().manual_seed(1)) for _ in "ab"]
+    optimizers = [make_optimizer(p, config) for p in policies]
+    direct = _AdamStep(optimizers[1])
+    grads = torch.Generator().manual_seed(2)
+    for step in range(4):
+        g = torch.randn(policies[0].flat_gradients.shape, generator=grads)
+        for policy in policies:
+            policy.flat_gradients.copy_(g)
+        for opt in optimizers:
+            opt.param_groups[0]["lr"] = 1e-3 / (step + 1)
+        optimizers[0].step()
+        direct()
+    np.testing.assert_array_equal(
+        policies[0].flat_parameters.numpy(), policies[1].flat_parameters.numpy()
+    )
+    for k in range(3):
+        a, b = (optimizer_policy_state(opt, k) for opt in optimizers)
+        for name in ("exp_avg", "exp_avg_sq", "step"):
+            np.testing.assert_array_equal(a[name].numpy(), b[name].numpy())

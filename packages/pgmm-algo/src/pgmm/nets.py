@@ -172,6 +172,21 @@ class StackedPolicy(nn.Module):
             (grads[f"critic_w{i}"], grads[f"critic_b{i}"]) for i in range(n_layers)
         ]
         self._np_log_std_grad = grads["log_std"]
+        # The actor's and the critic's hidden layers have the same shapes and sit the same
+        # distance apart in every row of the flat parameters, so each pair is one strided
+        # [K, 2, ...] view: one matmul, one bias add and one tanh per hidden layer serve both
+        # networks, the same per-slice BLAS calls and elementwise operations as two passes.
+        self._np_pairs = [
+            (_pair_view(wa, wc), _pair_view(ba, bc))
+            for (wa, ba), (wc, bc) in zip(self._np_actor[:-1], self._np_critic[:-1], strict=True)
+        ]
+        self._np_pair_grads = [
+            (_pair_view(wa, wc), _pair_view(ba, bc))
+            for (wa, ba), (wc, bc) in zip(
+                self._np_actor_grads[:-1], self._np_critic_grads[:-1], strict=True
+            )
+        ]
+        self._workspaces: dict[tuple[int, bool], _Workspace] = {}
 
         k, f64 = self._k, torch.float64
         self.register_buffer("obs_mean", torch.zeros(k, obs_dim, dtype=f64))
@@ -323,8 +338,7 @@ class StackedPolicy(nn.Module):
             Vector value estimates, in the units of the scaled rewards.
         """
         x = self._normalize_numpy(obs)
-        mean = _mlp_numpy(x, self._np_actor)[0]
-        values = _mlp_numpy(x, self._np_critic)[0]
+        mean, values = (a.copy() for a in self.forward_numpy(x))
         log_std = self._np_log_std
         log_norm = (log_std.sum(-1) + np.float32(self._act_dim * _LOG_SQRT_2PI))[:, None]
         if deterministic:
@@ -335,6 +349,27 @@ class StackedPolicy(nn.Module):
         actions = mean + noise * np.exp(log_std)[:, None]
         log_prob = np.float32(-0.5) * np.square(noise).sum(-1) - log_norm
         return actions, log_prob, values
+
+    def forward_numpy(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Action means ``[K, B, act_dim]`` and values ``[K, B, m]`` (float32) of normalised
+        observations ``x [K, B, obs_dim]`` float32: the networks of :meth:`act` without the
+        sampling, for the rollout and evaluation loops.
+
+        The results live in buffers this stack reuses at its next call with the same B: copy
+        them to keep them.
+        """
+        ws = self._workspace(x.shape[1], training=False)
+        _forward_pairs(x, self._np_pairs, self._np_actor[-1], self._np_critic[-1], ws)
+        return ws.mean, ws.values
+
+    def _workspace(self, batch: int, *, training: bool) -> _Workspace:
+        key = (int(batch), training)
+        ws = self._workspaces.get(key)
+        if ws is None:
+            ws = self._workspaces[key] = _Workspace(
+                self._k, int(batch), self._hidden_sizes, self._act_dim, self._reward_dim, training
+            )
+        return ws
 
     def values_numpy(self, obs: np.ndarray) -> np.ndarray:
         """The critic part of :meth:`act`: values ``[K, B, m]`` float32 for raw observations."""
@@ -380,15 +415,16 @@ class StackedPolicy(nn.Module):
 
     def train_forward(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[Any, ...]]:
         """Action means ``[K, B, act_dim]`` and values ``[K, B, m]`` of normalised observations,
-        plus what :meth:`train_backward` needs (numpy, float32).
+        plus what :meth:`train_backward` needs (numpy, float32). The outputs live in buffers
+        reused by the next call with the same B.
 
         The training engine of :func:`pgmm.ppo.ppo_update`: a forward and a hand-written
         backward pass in numpy cost a fraction of autograd's per-operation overhead for these
         small networks. :meth:`evaluate_normalized` is the same function with autograd.
         """
-        mean, actor_hidden = _mlp_numpy(x, self._np_actor)
-        values, critic_hidden = _mlp_numpy(x, self._np_critic)
-        return mean, values, (x, actor_hidden, critic_hidden)
+        ws = self._workspace(x.shape[1], training=True)
+        _forward_pairs(x, self._np_pairs, self._np_actor[-1], self._np_critic[-1], ws)
+        return ws.mean, ws.values, (x, ws)
 
     def train_backward(
         self,
@@ -401,10 +437,18 @@ class StackedPolicy(nn.Module):
         log-std ``[K, act_dim]``) into :attr:`flat_gradients`, which is returned."""
         if self._rows[0].grad is None:  # an optimiser's zero_grad() detached the buffer
             self._attach_gradients()
-        x, actor_hidden, critic_hidden = cache
-        _mlp_backward(x, actor_hidden, self._np_actor, grad_mean, self._np_actor_grads)
+        x, ws = cache
+        _backward_pairs(
+            x,
+            ws,
+            self._np_pairs,
+            (self._np_actor[-1][0], self._np_critic[-1][0]),
+            grad_mean,
+            grad_values,
+            self._np_pair_grads,
+            (self._np_actor_grads[-1], self._np_critic_grads[-1]),
+        )
         np.copyto(self._np_log_std_grad, grad_log_std)
-        _mlp_backward(x, critic_hidden, self._np_critic, grad_values, self._np_critic_grads)
         return self._flat_grad
 
     def values(self, obs: torch.Tensor | np.ndarray) -> torch.Tensor:
@@ -545,26 +589,99 @@ def _mlp_numpy(
     return np.matmul(x, weight) + bias, hidden
 
 
-def _mlp_backward(
+def _pair_view(actor: np.ndarray, critic: np.ndarray) -> np.ndarray:
+    # [K, 2, ...]: the actor's and the critic's copy of a layer, views of the same flat rows
+    offset = critic.ctypes.data - actor.ctypes.data
+    assert actor.shape == critic.shape
+    assert actor.strides == critic.strides
+    assert offset % actor.itemsize == 0
+    shape = (actor.shape[0], 2, *actor.shape[1:])
+    strides = (actor.strides[0], offset, *actor.strides[1:])
+    return np.lib.stride_tricks.as_strided(actor, shape=shape, strides=strides)
+
+
+class _Workspace:
+    """Preallocated float32 buffers of one batch size B for the numpy forward/backward passes
+    (fresh allocations of these sizes cost page faults at every call)."""
+
+    def __init__(
+        self, k: int, b: int, hidden: Sequence[int], act_dim: int, reward_dim: int, training: bool
+    ) -> None:
+        f32 = np.float32
+        self.hidden = [np.empty((k, 2, b, h), f32) for h in hidden]
+        self.mean = np.empty((k, b, act_dim), f32)
+        self.values = np.empty((k, b, reward_dim), f32)
+        if not training:
+            return
+        self.grad_hidden = [np.empty((k, 2, b, h), f32) for h in hidden]
+        self.tanh_grad = [np.empty((k, 2, b, h), f32) for h in hidden]
+        self.ones = np.ones((1, 1, b), f32)
+        last = hidden[-1]
+        self.head_t = (np.empty((k, act_dim, last), f32), np.empty((k, reward_dim, last), f32))
+        self.pair_t = [None] + [
+            np.empty((k, 2, h_out, h_in), f32) for h_in, h_out in itertools.pairwise(hidden)
+        ]
+
+
+def _forward_pairs(
     x: np.ndarray,
-    hidden: Sequence[np.ndarray],
-    layers: Sequence[tuple[np.ndarray, np.ndarray]],
-    grad: np.ndarray,
-    grads_out: Sequence[tuple[np.ndarray, np.ndarray]],
+    pairs: Sequence[tuple[np.ndarray, np.ndarray]],
+    actor_head: tuple[np.ndarray, np.ndarray],
+    critic_head: tuple[np.ndarray, np.ndarray],
+    ws: _Workspace,
 ) -> None:
-    # Reverse mode through the tanh(x W + b) layers; writes dL/dW and dL/db into grads_out.
-    # (Bias sums as a product with ones and W.T made contiguous first: both measured faster.)
-    inputs = [x, *hidden]
-    ones = np.ones((1, 1, x.shape[1]), dtype=x.dtype)
-    for i in range(len(layers) - 1, -1, -1):
-        grad_weight, grad_bias = grads_out[i]
-        np.matmul(inputs[i].transpose(0, 2, 1), grad, out=grad_weight)
-        np.matmul(ones, grad, out=grad_bias)
+    # tanh(x W + b) through the paired hidden layers, then each network's linear head;
+    # writes ws.hidden, ws.mean and ws.values.
+    h = x[:, None]
+    for (weight, bias), out in zip(pairs, ws.hidden, strict=True):
+        np.matmul(h, weight, out=out)
+        out += bias
+        np.tanh(out, out=out)
+        h = out
+    for j, ((weight, bias), out) in enumerate(((actor_head, ws.mean), (critic_head, ws.values))):
+        np.matmul(h[:, j], weight, out=out)
+        out += bias
+
+
+def _backward_pairs(
+    x: np.ndarray,
+    ws: _Workspace,
+    pairs: Sequence[tuple[np.ndarray, np.ndarray]],
+    head_weights: tuple[np.ndarray, np.ndarray],
+    grad_mean: np.ndarray,
+    grad_values: np.ndarray,
+    pair_grads: Sequence[tuple[np.ndarray, np.ndarray]],
+    head_grads: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+) -> None:
+    # Reverse mode through the network of _forward_pairs; writes dL/dW and dL/db into the
+    # gradient views. (Bias sums as a product with ones and W.T made contiguous first: both
+    # measured faster.)
+    last = len(pairs) - 1
+    h = ws.hidden[last]
+    grad = ws.grad_hidden[last]
+    for j, (grad_out, weight, (grad_weight, grad_bias), weight_t) in enumerate(
+        zip((grad_mean, grad_values), head_weights, head_grads, ws.head_t, strict=True)
+    ):
+        np.matmul(h[:, j].transpose(0, 2, 1), grad_out, out=grad_weight)
+        np.matmul(ws.ones, grad_out, out=grad_bias)
+        np.copyto(weight_t, weight.transpose(0, 2, 1))
+        np.matmul(grad_out, weight_t, out=grad[:, j])
+    for i in range(last, -1, -1):
+        h = ws.hidden[i]
+        tanh_grad = ws.tanh_grad[i]
+        np.multiply(h, h, out=tanh_grad)
+        np.subtract(1.0, tanh_grad, out=tanh_grad)  # tanh' = 1 − tanh²
+        grad *= tanh_grad
+        inputs = ws.hidden[i - 1] if i else x[:, None]
+        grad_weight, grad_bias = pair_grads[i]
+        np.matmul(inputs.swapaxes(-1, -2), grad, out=grad_weight)
+        np.matmul(ws.ones, grad, out=grad_bias)
         if i:
-            grad = np.matmul(grad, np.ascontiguousarray(layers[i][0].transpose(0, 2, 1)))
-            tanh_grad = inputs[i] * inputs[i]
-            np.subtract(1.0, tanh_grad, out=tanh_grad)  # tanh' = 1 − tanh²
-            grad *= tanh_grad
+            weight_t = ws.pair_t[i]
+            np.copyto(weight_t, pairs[i][0].swapaxes(-1, -2))
+            below = ws.grad_hidden[i - 1]
+            np.matmul(grad, weight_t, out=below)
+            grad = below
 
 
 def _mlp(x: torch.Tensor, layers: Sequence[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:

@@ -31,6 +31,8 @@ Choices where the paper is silent (the defaults follow PGMORL's reference code):
 
 from __future__ import annotations
 
+import contextlib
+import functools
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -699,7 +701,9 @@ def ppo_update(
     forward and backward for all K (:meth:`~pgmm.nets.StackedPolicy.train_forward`, with the
     loss gradient written out by hand), per-policy gradient-norm clipping to
     ``max_grad_norm``, then one Adam step at ``learning_rate``. Observations are normalised
-    once, with the moments the policies have now (the update does not change them).
+    once, with the moments the policies have now (the update does not change them). numpy's
+    BLAS runs on one thread during the update (as torch does by default here): these matrices
+    are too small to gain from more, and on a shared machine idle BLAS threads spin.
 
     Returns
     -------
@@ -717,6 +721,21 @@ def ppo_update(
         raise ValueError(
             f"batch: {s} samples per policy are too few for {config.num_minibatches} minibatches"
         )
+    with single_threaded_blas():
+        return _ppo_update(policy, optimizer, batch, config, learning_rate, generator, size)
+
+
+def _ppo_update(
+    policy: StackedPolicy,
+    optimizer: torch.optim.Optimizer,
+    batch: PPOBatch,
+    config: PPOConfig,
+    learning_rate: float,
+    generator: torch.Generator | None,
+    size: int,
+) -> dict[str, np.ndarray]:
+    k, s = batch.num_policies, batch.num_samples
+    used = size * config.num_minibatches
     with torch.no_grad():
         x_all = policy.normalize_observations(batch.obs).numpy()
     data = [x_all] + [
@@ -727,25 +746,75 @@ def ppo_update(
         group["lr"] = learning_rate
     log_std = policy.log_std.detach().numpy()  # a live view: follows the Adam steps
     rows = np.arange(k)[:, None]
-    stats = np.zeros((len(_STATS), k))
+    steps = config.update_epochs * config.num_minibatches
+    ws = _LossWorkspace(steps, k, size, policy.act_dim, policy.reward_dim)
+    adam_step = _AdamStep(optimizer)
+    grads = policy.flat_gradients
+    step = 0
     for _ in range(config.update_epochs):
         order = torch.rand(k, s, generator=generator).argsort(dim=1).numpy()
         x_e, act_e, old_e, adv_e, ret_e = (d[rows, order] for d in data)
-        for start in range(0, size * config.num_minibatches, size):
+        # Minibatch advantage normalisation for the whole epoch at once: the same per-row
+        # operations as minibatch by minibatch.
+        adv_e = adv_e[:, :used].reshape(k, config.num_minibatches, size)
+        if config.normalize_advantages:
+            adv_e = normalise(adv_e)
+        neg_adv_e = np.negative(adv_e)
+        for j, start in enumerate(range(0, used, size)):
             mb = slice(start, start + size)
             mean, values, cache = policy.train_forward(x_e[:, mb])
-            adv = adv_e[:, mb]
-            if config.normalize_advantages:
-                adv = normalise(adv)
-            grad_mean, grad_log_std, grad_values, step_stats = _loss_gradients(
-                mean, log_std, values, act_e[:, mb], old_e[:, mb], adv, ret_e[:, mb], config
+            grad_mean, grad_log_std, grad_values = _loss_gradients(
+                mean,
+                log_std,
+                values,
+                act_e[:, mb],
+                old_e[:, mb],
+                neg_adv_e[:, j],
+                ret_e[:, mb],
+                config,
+                ws,
+                step,
             )
             grads = policy.train_backward(cache, grad_mean, grad_log_std, grad_values)
             clip_grad_norm_per_policy_(grads, config.max_grad_norm)
-            optimizer.step()
-            stats += step_stats
-    stats /= config.update_epochs * config.num_minibatches
-    return {name: stats[i] for i, name in enumerate(_STATS)}
+            adam_step()
+            step += 1
+    return ws.statistics(policy.act_dim, config.clip_coef)
+
+
+class _LossWorkspace:
+    """Buffers of :func:`_loss_gradients` for minibatches of B samples of K policies, with the
+    per-step quantities the update's statistics are computed from at the end."""
+
+    def __init__(self, steps: int, k: int, b: int, act_dim: int, reward_dim: int) -> None:
+        f32 = np.float32
+        self.z = np.empty((k, b, act_dim), f32)
+        self.z2 = np.empty((k, b, act_dim), f32)
+        self.grad_mean = np.empty((k, b, act_dim), f32)
+        self.grad_values = np.empty((k, b, reward_dim), f32)
+        self.log_norm = np.empty((steps, k), f32)
+        self.log_ratio = np.empty((steps, k, b), f32)
+        self.ratio = np.empty((steps, k, b), f32)
+        self.unclipped = np.empty((steps, k, b), f32)
+        self.clipped = np.empty((steps, k, b), f32)
+        self.error = np.empty((steps, k, b, reward_dim), f32)
+
+    def statistics(self, act_dim: int, clip_coef: float) -> dict[str, np.ndarray]:
+        """The means over all steps of the step statistics, per policy."""
+        ratio = self.ratio
+        per_step = np.stack(
+            [
+                np.maximum(self.unclipped, self.clipped).mean(-1),
+                0.5 * (self.error * self.error).mean((2, 3)),
+                self.log_norm + act_dim * 0.5,  # entropy of the Gaussian
+                ((ratio - 1.0) - self.log_ratio).mean(-1),
+                (np.abs(ratio - 1.0) > clip_coef).mean(-1),
+            ],
+            axis=1,
+        )  # [steps, 5, K]
+        # summed step after step, as a running total would be
+        means = np.cumsum(per_step, axis=0)[-1] / len(per_step)
+        return {name: means[i] for i, name in enumerate(_STATS)}
 
 
 def _loss_gradients(
@@ -754,34 +823,127 @@ def _loss_gradients(
     values: np.ndarray,
     actions: np.ndarray,
     old_log_prob: np.ndarray,
-    advantages: np.ndarray,
+    neg_advantages: np.ndarray,
     returns: np.ndarray,
     config: PPOConfig,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    ws: _LossWorkspace,
+    step: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # Gradients of ppo_loss (summed over policies) w.r.t. the action means [K, B, a], the
-    # log-stds [K, a] and the values [K, B, m], plus the step's statistics [5, K].
+    # log-stds [K, a] and the values [K, B, m]; keeps the step's statistics' inputs in ws.
     b, a = actions.shape[1], actions.shape[2]
     inv_std = np.exp(-log_std)[:, None, :]
-    z = (actions - mean) * inv_std  # log π = −½‖z‖² − Σ log σ − a·log √(2π)
-    z2 = z * z
-    log_norm = log_std.sum(-1) + a * _LOG_SQRT_2PI
-    log_ratio = -0.5 * z2.sum(-1) - log_norm[:, None] - old_log_prob
-    ratio = np.exp(log_ratio)
-    unclipped = -advantages * ratio
-    clipped = -advantages * np.clip(ratio, 1.0 - config.clip_coef, 1.0 + config.clip_coef)
+    z = np.subtract(actions, mean, out=ws.z)
+    z *= inv_std  # log π = −½‖z‖² − Σ log σ − a·log √(2π)
+    z2 = np.multiply(z, z, out=ws.z2)
+    log_norm = np.add(log_std.sum(-1), a * _LOG_SQRT_2PI, out=ws.log_norm[step])
+    log_ratio = np.sum(z2, axis=-1, out=ws.log_ratio[step])
+    log_ratio *= -0.5
+    log_ratio -= log_norm[:, None]
+    log_ratio -= old_log_prob
+    ratio = np.exp(log_ratio, out=ws.ratio[step])
+    unclipped = np.multiply(neg_advantages, ratio, out=ws.unclipped[step])
+    clipped = np.clip(ratio, 1.0 - config.clip_coef, 1.0 + config.clip_coef, out=ws.clipped[step])
+    clipped *= neg_advantages
     # d/d log π of mean(max(unclipped, clipped)): the unclipped term's −A·δ where it is the max
-    grad_log_prob = np.where(unclipped >= clipped, unclipped, 0.0) / b
-    grad_mean = (grad_log_prob[..., None] * inv_std) * z  # ∂ log π / ∂μ = z / σ
-    grad_log_std = (grad_log_prob[..., None] * (z2 - 1.0)).sum(1) - config.entropy_coef
-    error = values - returns
-    grad_values = error * (config.value_coef / error[0].size)
-    stats = np.stack(
-        [
-            np.maximum(unclipped, clipped).mean(-1),
-            0.5 * (error * error).mean((1, 2)),
-            log_norm + a * 0.5,  # entropy of the Gaussian
-            ((ratio - 1.0) - log_ratio).mean(-1),
-            (np.abs(ratio - 1.0) > config.clip_coef).mean(-1),
-        ]
-    )
-    return grad_mean, grad_log_std, grad_values, stats
+    grad_log_prob = np.where(unclipped >= clipped, unclipped, 0.0)
+    grad_log_prob /= b
+    grad_log_prob = grad_log_prob[..., None]
+    grad_mean = np.multiply(grad_log_prob, inv_std, out=ws.grad_mean)
+    grad_mean *= z  # ∂ log π / ∂μ = z / σ
+    z2 -= 1.0
+    z2 *= grad_log_prob
+    grad_log_std = z2.sum(1) - config.entropy_coef
+    error = np.subtract(values, returns, out=ws.error[step])
+    grad_values = np.multiply(error, config.value_coef / error[0].size, out=ws.grad_values)
+    return grad_mean, grad_log_std, grad_values
+
+
+class _AdamStep:
+    """``optimizer.step()`` of a :func:`make_optimizer` Adam: the very fused kernel on the very
+    tensors torch.optim would pass it, without torch.optim's per-call bookkeeping (hooks,
+    profiler records, grouping by device), which for these small stacks costs more than the
+    kernel. Any other optimiser, or one with hooks, is stepped the usual way."""
+
+    def __init__(self, optimizer: torch.optim.Optimizer) -> None:
+        from torch.optim.optimizer import (
+            _global_optimizer_post_hooks,
+            _global_optimizer_pre_hooks,
+        )
+
+        self.optimizer = optimizer
+        group = optimizer.param_groups[0]
+        self._direct = (
+            type(optimizer) is torch.optim.Adam
+            and len(optimizer.param_groups) == 1
+            and bool(group.get("fused"))
+            and not group["amsgrad"]
+            and not group["maximize"]
+            and not group["capturable"]
+            and not group["differentiable"]
+            and not group.get("decoupled_weight_decay", False)
+            and not optimizer._optimizer_step_pre_hooks
+            and not optimizer._optimizer_step_post_hooks
+            and not _global_optimizer_pre_hooks
+            and not _global_optimizer_post_hooks
+            and getattr(optimizer, "grad_scale", None) is None
+            and getattr(optimizer, "found_inf", None) is None
+        )
+        self._tensors: tuple[list[torch.Tensor], ...] | None = None
+
+    def _gather(self) -> tuple[list[torch.Tensor], ...] | None:
+        params = self.optimizer.param_groups[0]["params"]
+        states = [self.optimizer.state.get(p) for p in params]
+        if any(p.grad is None for p in params) or not all(states):
+            return None  # torch.optim initialises the state or skips the parameter
+        return (
+            params,
+            [p.grad for p in params],
+            [st["exp_avg"] for st in states],
+            [st["exp_avg_sq"] for st in states],
+            [st["step"] for st in states],
+        )
+
+    def __call__(self) -> None:
+        if not self._direct:
+            self.optimizer.step()
+            return
+        if self._tensors is None:
+            self._tensors = self._gather()
+            if self._tensors is None:
+                self.optimizer.step()
+                self._tensors = self._gather()
+                return
+        params, grads, exp_avgs, exp_avg_sqs, steps = self._tensors
+        group = self.optimizer.param_groups[0]
+        beta1, beta2 = group["betas"]
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(
+            params,
+            grads,
+            exp_avgs,
+            exp_avg_sqs,
+            [],
+            steps,
+            amsgrad=False,
+            lr=group["lr"],
+            beta1=float(beta1),
+            beta2=float(beta2),
+            weight_decay=group["weight_decay"],
+            eps=group["eps"],
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
+
+
+@functools.cache
+def _blas_controller() -> Any:
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def single_threaded_blas() -> contextlib.AbstractContextManager[Any]:
+    """A context in which numpy's BLAS uses one thread (restored on exit)."""
+    return _blas_controller().limit(limits=1, user_api="blas")
