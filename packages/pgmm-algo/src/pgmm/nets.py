@@ -373,7 +373,11 @@ class StackedPolicy(nn.Module):
 
     def values_numpy(self, obs: np.ndarray) -> np.ndarray:
         """The critic part of :meth:`act`: values ``[K, B, m]`` float32 for raw observations."""
-        return _mlp_numpy(self._normalize_numpy(obs), self._np_critic)[0]
+        return self.critic_numpy(self._normalize_numpy(obs))
+
+    def critic_numpy(self, x: np.ndarray) -> np.ndarray:
+        """Values ``[K, B, m]`` float32 of normalised observations ``x [K, B, obs_dim]``."""
+        return _mlp_numpy(x, self._np_critic)[0]
 
     def _normalize_numpy(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs)

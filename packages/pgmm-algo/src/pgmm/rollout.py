@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pgmm.ppo import merge_moments_, scale_rewards_
+from pgmm.nets import _LOG_SQRT_2PI, _NORM_EPS
 
 if TYPE_CHECKING:
     from gymnasium.vector import VectorEnv
@@ -41,7 +41,8 @@ class Rollout:
     obs : ndarray [K, T, E, obs_dim] float64
         Raw observations at which the actions were taken.
     actions : ndarray [K, T, E, act_dim] float32
-        Unclipped Gaussian samples (the env received them clipped to the action bounds).
+        The Gaussian samples, unclipped, as the env received them (the env clips them to its
+        action box if it does so: all but Humanoid).
     log_prob : ndarray [K, T, E] float32
         Their log-probabilities under the behaviour policy as it was when acting.
     values : ndarray [K, T, E, m] float32
@@ -197,10 +198,10 @@ class RolloutCollector:
         if reward_dim is None:
             reward_dim = env.single_reward_space.shape[0]
         self.reward_dim = int(reward_dim)
-        self._low = np.asarray(env.single_action_space.low, dtype=np.float32)
-        self._high = np.asarray(env.single_action_space.high, dtype=np.float32)
-        self._obs = np.zeros((num_envs, self.obs_dim))
-        self._discounted = np.zeros((num_envs, self.reward_dim))
+        # each env's observation and discounted-return accumulator, side by side
+        self._state = np.zeros((num_envs, self.obs_dim + self.reward_dim))
+        self._obs = self._state[:, : self.obs_dim]
+        self._discounted = self._state[:, self.obs_dim :]
         self._episode_return = np.zeros((num_envs, self.reward_dim))
         self._episode_length = np.zeros(num_envs, dtype=np.int64)
         self.reset(seed=seed)
@@ -238,7 +239,15 @@ class RolloutCollector:
         it acts on, and its return moments every step's discounted returns, before use (as
         gym's normalising wrappers do); otherwise the moments are only read. Episodes carry
         over between calls; ``policy`` may be a different stack of the same K at each call.
-        The action noise comes from ``rng``, by default the collector's :attr:`rng`.
+        The action noise comes from ``rng``, by default the collector's :attr:`rng`. The env
+        receives the Gaussian samples as they are: clipping them to the action box, or not
+        (Humanoid, as PGMORL), is the env's decision.
+
+        Each step computes the same numbers as :meth:`StackedPolicy.act` followed by the
+        normaliser updates of :func:`pgmm.ppo.merge_moments_` and :func:`pgmm.ppo.scale_rewards_`;
+        what does not feed back into the next action (the noise, log-probabilities, reward
+        scaling) is done for the whole rollout at once, and the observation and return moments
+        are merged in one pass.
         """
         k, e, n = self.num_policies, self.envs_per_policy, self.env.num_envs
         if policy.num_policies != k:
@@ -254,90 +263,125 @@ class RolloutCollector:
                 f"num_steps_per_env: expected a positive integer, got {num_steps_per_env!r}"
             )
         t_len, d, a, m = int(num_steps_per_env), self.obs_dim, self.act_dim, self.reward_dim
-        obs_buf = np.empty((k, t_len, e, d))
-        actions = np.empty((k, t_len, e, a), dtype=np.float32)
-        log_prob = np.empty((k, t_len, e), dtype=np.float32)
-        values = np.empty((k, t_len, e, m), dtype=np.float32)
-        final_values = np.zeros((k, t_len, e, m), dtype=np.float32)
-        rewards = np.empty((k, t_len, e, m), dtype=np.float32)
-        raw_rewards = np.empty((k, t_len, e, m))
-        terminated = np.empty((k, t_len, e), dtype=bool)
-        truncated = np.empty((k, t_len, e), dtype=bool)
-        final_obs = np.zeros((k, t_len, e, d))
+        rng = self.rng if rng is None else rng
+        update_obs = update_normalizers and policy.normalize_obs
+        update_ret = update_normalizers and self.scale_rewards
+
+        # time-major buffers: one contiguous slab per step
+        obs_tm = np.empty((t_len, k, e, d))
+        actions_tm = np.empty((t_len, k, e, a), dtype=np.float32)
+        values_tm = np.empty((t_len, k, e, m), dtype=np.float32)
+        final_values_tm = np.zeros((t_len, k, e, m), dtype=np.float32)
+        raw_tm = np.empty((t_len, k, e, m))
+        terminated_tm = np.empty((t_len, k, e), dtype=bool)
+        truncated_tm = np.empty((t_len, k, e), dtype=bool)
+        final_obs_tm = np.zeros((t_len, k, e, d))
+        ret_std_tm = np.empty((t_len, k, m))
         episode_returns: list[list[np.ndarray]] = [[] for _ in range(k)]
         episode_lengths: list[list[int]] = [[] for _ in range(k)]
         episode_envs: list[list[int]] = [[] for _ in range(k)]
-        update_obs = update_normalizers and policy.normalize_obs
-        ret_moments = (policy.ret_mean.numpy(), policy.ret_var.numpy(), policy.ret_count.numpy())
-        obs_moments = (policy.obs_mean.numpy(), policy.obs_var.numpy(), policy.obs_count.numpy())
-        discounted = self._discounted.reshape(k, e, m)  # a view, updated in place
-        rng = self.rng if rng is None else rng
-        obs = self._obs
-        obs_k = obs.reshape(k, e, d)  # a view: follows the in-place updates of obs
 
-        for t in range(t_len):
-            obs_buf[:, t] = obs_k
+        # The action noise of every step at once: the same draws, in the same order, as one
+        # draw of [K, E, a] per step.
+        log_std = policy.log_std.detach().numpy()
+        noise = rng.standard_normal((t_len, k, e, a), dtype=np.float32)
+        scaled_noise = noise * np.exp(log_std)[:, None]
+
+        # The observation and return moments side by side, [K, d + m] (a count per column), so
+        # one merge serves both; they go back into the policy's buffers at the end.
+        moments = _JointMoments(policy, k, e, d, m)
+        state = self._state.reshape(k, e, d + m)  # a view: [..., :d] obs, [..., d:] returns
+        obs_k, ret_k = state[..., :d], state[..., d:]
+        x64 = np.empty((k, e, d))
+        x32 = np.empty((k, e, d), dtype=np.float32)
+        obs_clip = policy.obs_clip
+        critic = policy.critic_numpy
+        try:
             if update_obs:
-                merge_moments_(*obs_moments, obs_k)
-            act, logp, value = policy.act(obs_k, rng=rng)
-            actions[:, t] = act
-            log_prob[:, t] = logp
-            values[:, t] = value
-            env_actions = np.clip(act.reshape(n, a), self._low, self._high)
-            next_obs, reward, term, trunc, info = self.env.step(env_actions)
-            reward = np.asarray(reward, dtype=np.float64).reshape(n, m)
-            term = np.asarray(term, dtype=bool)
-            trunc = np.asarray(trunc, dtype=bool) & ~term
-            done = term | trunc
-            raw_rewards[:, t] = reward.reshape(k, e, m)
-            terminated[:, t] = term.reshape(k, e)
-            truncated[:, t] = trunc.reshape(k, e)
+                moments.merge(state, 0, d)
+            for t in range(t_len):
+                obs_tm[t] = obs_k
+                if policy.normalize_obs:
+                    np.subtract(obs_k, moments.mean[:, None, :d], out=x64)
+                    np.divide(x64, moments.std[:, None, :d], out=x64)
+                    if obs_clip is not None:
+                        np.clip(x64, -obs_clip, obs_clip, out=x64)
+                    np.copyto(x32, x64, casting="same_kind")
+                else:
+                    np.copyto(x32, obs_k, casting="same_kind")
+                mean, values = policy.forward_numpy(x32)
+                values_tm[t] = values
+                act = np.add(mean, scaled_noise[t], out=actions_tm[t])
+                next_obs, reward, term, trunc, info = self.env.step(act.reshape(n, a))
+                reward = np.asarray(reward, dtype=np.float64).reshape(n, m)
+                term = np.asarray(term, dtype=bool)
+                trunc = np.asarray(trunc, dtype=bool)
+                raw_tm[t] = reward.reshape(k, e, m)
+                terminated_tm[t] = term.reshape(k, e)
+                truncated_tm[t] = trunc.reshape(k, e)
+                done = term | trunc
+                self._episode_return += reward
+                self._episode_length += 1
+                any_done = done.any()
+                if any_done:
+                    idx = np.flatnonzero(done)
+                    final_obs_tm[t, idx // e, idx % e] = _final_observations(info, idx, d)
+                    truncation = (trunc & ~term).reshape(k, e)
+                    if truncation.any():
+                        # bootstrap a time limit from V(final obs), as the policy is now
+                        x_final = moments.normalize(final_obs_tm[t], obs_clip, policy)
+                        final_values_tm[t] = np.where(truncation[..., None], critic(x_final), 0.0)
+                    for i in idx:
+                        episode_returns[i // e].append(self._episode_return[i].copy())
+                        episode_lengths[i // e].append(int(self._episode_length[i]))
+                        episode_envs[i // e].append(int(i % e))
+                    self._episode_return[idx] = 0.0
+                    self._episode_length[idx] = 0
+                if self.scale_rewards:
+                    ret_k *= self.gamma
+                    ret_k += reward.reshape(k, e, m)
+                np.copyto(obs_k, np.asarray(next_obs, dtype=np.float64).reshape(k, e, d))
+                last = t == t_len - 1
+                lo = 0 if update_obs and not last else d
+                hi = d + m if update_ret else d
+                if lo < hi:
+                    moments.merge(state, lo, hi)
+                ret_std_tm[t] = moments.std[:, d:]
+                if any_done and self.scale_rewards:
+                    ret_k.reshape(n, m)[done] = 0.0
+        finally:
+            moments.store(policy)
 
-            self._episode_return += reward
-            self._episode_length += 1
-            if self.scale_rewards:
-                rewards[:, t] = scale_rewards_(
-                    reward.reshape(k, e, m),
-                    discounted,
-                    done.reshape(k, e),
-                    *ret_moments,
-                    gamma=self.gamma,
-                    clip=self.reward_clip,
-                    update=update_normalizers,
-                )
-            else:
-                rewards[:, t] = reward.reshape(k, e, m)
-            if done.any():
-                idx = np.flatnonzero(done)
-                final_obs[idx // e, t, idx % e] = _final_observations(info, idx, d)
-                if trunc.any():  # bootstrap a time limit from V(final obs), as the policy is now
-                    v_final = policy.values_numpy(final_obs[:, t])
-                    final_values[:, t] = np.where(truncated[:, t, :, None], v_final, 0.0)
-                for i in idx:
-                    episode_returns[i // e].append(self._episode_return[i].copy())
-                    episode_lengths[i // e].append(int(self._episode_length[i]))
-                    episode_envs[i // e].append(int(i % e))
-                self._episode_return[idx] = 0.0
-                self._episode_length[idx] = 0
-            np.copyto(obs, np.asarray(next_obs, dtype=np.float64).reshape(n, d))
+        def batch_major(x: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(np.swapaxes(x, 0, 1))
 
+        log_norm = log_std.sum(-1) + np.float32(a * _LOG_SQRT_2PI)
+        log_prob = np.float32(-0.5) * np.square(noise).sum(-1) - log_norm[None, :, None]
+        if self.scale_rewards:
+            scaled = raw_tm / ret_std_tm[:, :, None, :]
+            if self.reward_clip is not None:
+                np.clip(scaled, -self.reward_clip, self.reward_clip, out=scaled)
+        else:
+            scaled = raw_tm
+        truncated_tm &= ~terminated_tm
+        values = batch_major(values_tm)
         next_values = np.empty_like(values)
         next_values[:, :-1] = values[:, 1:]
         next_values[:, -1] = policy.values_numpy(obs_k)
-        dones = (terminated | truncated)[..., None]
-        np.copyto(next_values, final_values, where=dones)
+        dones = batch_major(terminated_tm | truncated_tm)[..., None]
+        np.copyto(next_values, batch_major(final_values_tm), where=dones)
         return Rollout(
-            obs=obs_buf,
-            actions=actions,
-            log_prob=log_prob,
+            obs=batch_major(obs_tm),
+            actions=batch_major(actions_tm),
+            log_prob=batch_major(log_prob),
             values=values,
             next_values=next_values,
-            rewards=rewards,
-            raw_rewards=raw_rewards,
-            terminated=terminated,
-            truncated=truncated,
-            final_obs=final_obs,
-            last_obs=obs.reshape(k, e, d).copy(),
+            rewards=batch_major(scaled.astype(np.float32)),
+            raw_rewards=batch_major(raw_tm),
+            terminated=batch_major(terminated_tm),
+            truncated=batch_major(truncated_tm),
+            final_obs=batch_major(final_obs_tm),
+            last_obs=obs_k.copy(),
             episode_returns=[
                 np.asarray(r, dtype=np.float64).reshape(-1, m) for r in episode_returns
             ],
@@ -345,6 +389,83 @@ class RolloutCollector:
             episode_envs=[np.asarray(envs, dtype=np.int64) for envs in episode_envs],
             num_steps=k * t_len * e,
         )
+
+
+class _JointMoments:
+    """A policy stack's observation and return moments as one ``[K, d + m]`` set, with one
+    count per column, merged by :meth:`merge` exactly as :func:`pgmm.ppo.merge_moments_`
+    merges each (the same operations, element by element), without its allocations."""
+
+    def __init__(self, policy: StackedPolicy, k: int, e: int, d: int, m: int) -> None:
+        self.d, self.e = d, e
+        self.mean = np.concatenate([policy.obs_mean.numpy(), policy.ret_mean.numpy()], axis=1)
+        self.var = np.concatenate([policy.obs_var.numpy(), policy.ret_var.numpy()], axis=1)
+        counts = (policy.obs_count.numpy(), policy.ret_count.numpy())
+        self.count = np.concatenate([np.repeat(c[:, None], w, 1) for c, w in zip(counts, (d, m))], 1)
+        self.std = np.sqrt(self.var + _NORM_EPS)
+        c = d + m
+        self._batch_mean = np.empty((k, c))
+        self._batch_var = np.empty((k, c))
+        self._centred = np.empty((k, e, c))
+        self._total = np.empty((k, c))
+        self._delta = np.empty((k, c))
+        self._weight = np.empty((k, c))
+        self._ratio = np.empty((k, c))
+
+    def merge(self, batch: np.ndarray, lo: int, hi: int) -> None:
+        """Merge the samples ``batch[:, :, lo:hi]`` ([K, E, ·]) into columns lo..hi."""
+        n = self.e
+        cols = slice(lo, hi)
+        batch = batch[..., cols]
+        mean, var, count, std = self.mean[:, cols], self.var[:, cols], self.count[:, cols], self.std[:, cols]
+        bm, bv = self._batch_mean[:, cols], self._batch_var[:, cols]
+        centred = self._centred[..., cols]
+        total, delta = self._total[:, cols], self._delta[:, cols]
+        weight, ratio = self._weight[:, cols], self._ratio[:, cols]
+        np.add.reduce(batch, axis=-2, out=bm)
+        np.divide(bm, n, out=bm)  # batch.mean(axis=-2)
+        np.subtract(batch, bm[:, None], out=centred)
+        np.square(centred, out=centred)
+        np.add.reduce(centred, axis=-2, out=bv)
+        np.divide(bv, n, out=bv)
+        np.add(count, n, out=total)
+        np.subtract(bm, mean, out=delta)
+        np.multiply(count, n, out=weight)
+        np.divide(weight, total, out=weight)
+        np.divide(n, total, out=ratio)
+        np.multiply(delta, ratio, out=ratio)
+        mean += ratio
+        var *= count
+        np.multiply(bv, n, out=bv)
+        np.multiply(delta, delta, out=delta)
+        np.multiply(delta, weight, out=delta)
+        np.add(bv, delta, out=bv)
+        var += bv
+        var /= total
+        np.copyto(count, total)
+        np.add(var, _NORM_EPS, out=std)
+        np.sqrt(std, out=std)
+
+    def normalize(
+        self, obs: np.ndarray, obs_clip: float | None, policy: StackedPolicy
+    ) -> np.ndarray:
+        """``obs [K, B, d]`` normalised with the current moments, float32."""
+        if not policy.normalize_obs:
+            return obs.astype(np.float32)
+        x = (obs - self.mean[:, None, : self.d]) / self.std[:, None, : self.d]
+        if obs_clip is not None:
+            np.clip(x, -obs_clip, obs_clip, out=x)
+        return x.astype(np.float32)
+
+    def store(self, policy: StackedPolicy) -> None:
+        """Write the moments back into the policy's buffers."""
+        d = self.d
+        np.copyto(policy.obs_mean.numpy(), self.mean[:, :d])
+        np.copyto(policy.obs_var.numpy(), self.var[:, :d])
+        np.copyto(policy.obs_count.numpy(), self.count[:, 0])
+        np.copyto(policy.ret_mean.numpy(), self.mean[:, d:])
+        np.copyto(policy.ret_var.numpy(), self.var[:, d:])
+        np.copyto(policy.ret_count.numpy(), self.count[:, d])
 
 
 def _check_autoreset_mode(env: Any) -> None:
