@@ -64,3 +64,33 @@ def test_bad_arguments_are_named():
         evaluate(env, StackedPolicy(2, 3, 2, 2))
     with pytest.raises(ValueError, match="episodes_per_policy"):
         evaluate(env, StackedPolicy(1, 3, 2, 2), episodes_per_policy=0)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "energy_per_step"),
+    [("mo-Humanoid-v2", 6.0 - 4.0 * 17 * 4.0), ("mo-HalfCheetah-v2", 5.0 - 6.0)],
+)
+def test_evaluation_lets_the_env_decide_about_clipping(env_id, energy_per_step):
+    # the Gaussian's mean 2.0 reaches Humanoid as it is (PGMORL), HalfCheetah clips it to 1
+    import gymnasium
+    from gymnasium.vector import AutoresetMode
+
+    import mo_mujoco_envs  # noqa: F401
+
+    env = gymnasium.make_vec(
+        env_id,
+        num_envs=1,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.SAME_STEP,
+        max_episode_steps=20,
+    )
+    d, a = env.single_observation_space.shape[0], env.single_action_space.shape[0]
+    policy = StackedPolicy(1, d, a, 2, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        policy.actor_w2.zero_()
+        policy.actor_b2.fill_(2.0)
+    result = evaluate(env, policy, seed=0)
+    np.testing.assert_array_equal(
+        result.episode_returns[..., 1], energy_per_step * result.episode_lengths
+    )
+    env.close()

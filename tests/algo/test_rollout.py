@@ -7,7 +7,7 @@ from gymnasium.vector import AutoresetMode
 
 from pgmm.config import PPOConfig
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import RunningMoments, scale_rewards
+from pgmm.ppo import RunningMoments, merge_moments_, scale_rewards, scale_rewards_
 from pgmm.rollout import RolloutCollector, _final_observations
 from tests.algo.toy_env import make_toy_vector_env
 
@@ -32,8 +32,8 @@ def test_shapes_dtypes_and_step_count():
     assert (r.num_policies, r.rollout_length, r.envs_per_policy) == (k, t, e)
 
 
-def test_env_i_belongs_to_policy_i_div_e_and_actions_are_clipped(constant_policy):
-    # policy 0 pushes +x (mean 3, clipped to 1 by the env bounds), policy 1 pushes −x
+def test_env_i_belongs_to_policy_i_div_e_and_the_env_clips_actions(constant_policy):
+    # policy 0 pushes +x (mean 3, clipped to 1 by the toy env), policy 1 pushes −x
     collector = RolloutCollector(
         make_toy_vector_env(4, seed=0), 2, config=PPOConfig(gamma=0.99), seed=0
     )
@@ -192,3 +192,117 @@ def test_bad_arguments_are_named():
     env.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
     with pytest.raises(ValueError, match="SAME_STEP"):
         RolloutCollector(env, 2, config=PPOConfig(gamma=0.9))
+
+
+def _reference_collect(collector, policy, t_len, rng):
+    """The collector's loop written step by step with the public pieces: StackedPolicy.act,
+    merge_moments_ and scale_rewards_ (the oracle of its batched bookkeeping)."""
+    k, e, env = collector.num_policies, collector.envs_per_policy, collector.env
+    n, d, m = env.num_envs, collector.obs_dim, collector.reward_dim
+    obs = collector._obs.copy()
+    discounted = np.zeros((k, e, m))
+    out = {name: [] for name in ("obs", "actions", "log_prob", "values", "rewards", "final")}
+    for _ in range(t_len):
+        out["obs"].append(obs.reshape(k, e, d).copy())
+        merge_moments_(
+            policy.obs_mean.numpy(),
+            policy.obs_var.numpy(),
+            policy.obs_count.numpy(),
+            obs.reshape(k, e, d),
+        )
+        act, logp, value = policy.act(obs.reshape(k, e, d), rng=rng)
+        next_obs, reward, term, trunc, info = env.step(act.reshape(n, -1))
+        done = (term | trunc).reshape(k, e)
+        scaled = scale_rewards_(
+            reward.reshape(k, e, m),
+            discounted,
+            done,
+            policy.ret_mean.numpy(),
+            policy.ret_var.numpy(),
+            policy.ret_count.numpy(),
+            gamma=collector.gamma,
+            clip=collector.reward_clip,
+            update=True,
+        )
+        final = np.zeros((k, e, m), np.float32)
+        if (trunc & ~term).any():
+            final_obs = np.where(done.reshape(n, 1), info["final_obs"], 0.0).reshape(k, e, d)
+            v = policy.values_numpy(final_obs)
+            final = np.where((trunc & ~term).reshape(k, e, 1), v, 0.0)
+        values_ = (None, act, logp, value, scaled.astype(np.float32), final)
+        for name, value_ in zip(out, values_, strict=True):
+            if value_ is not None:
+                out[name].append(value_)
+        obs = next_obs
+    return {name: np.stack(v, axis=1) for name, v in out.items()}
+
+
+def test_collect_equals_the_step_by_step_reference_bit_for_bit():
+    # terminations (small arena), truncations (short episodes) and out-of-box actions
+    k, e, t_len = 3, 2, 40
+    config = PPOConfig(gamma=0.9, reward_clip=0.5)
+    policies = [
+        StackedPolicy(k, 3, 2, 2, init_log_std=0.7, generator=torch.Generator().manual_seed(2))
+        for _ in "ab"
+    ]
+    envs = [make_toy_vector_env(k * e, arena=0.25, max_episode_steps=12, seed=1) for _ in "ab"]
+    collector = RolloutCollector(envs[0], k, config=config, seed=3)
+    r = collector.collect(policies[0], t_len)
+    reference = RolloutCollector(envs[1], k, config=config, seed=3)  # resets the env alike
+    expected = _reference_collect(reference, policies[1], t_len, np.random.default_rng([3, 0x5EED]))
+    assert r.terminated.any()
+    assert r.truncated.any()
+    assert (np.abs(r.actions) > 1).any()
+    for name, value in (
+        ("obs", r.obs),
+        ("actions", r.actions),
+        ("log_prob", r.log_prob),
+        ("values", r.values),
+        ("rewards", r.rewards),
+    ):
+        np.testing.assert_array_equal(value, expected[name], err_msg=name)
+    np.testing.assert_array_equal(
+        np.where(r.truncated[..., None], r.next_values, 0.0), expected["final"]
+    )
+    for name in ("obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_count"):
+        np.testing.assert_array_equal(
+            getattr(policies[0], name).numpy(), getattr(policies[1], name).numpy(), err_msg=name
+        )
+
+
+def _box_policy(env, value):
+    """A deterministic-enough policy whose every action component is ``value``."""
+    d, a = env.single_observation_space.shape[0], env.single_action_space.shape[0]
+    policy = StackedPolicy(1, d, a, 2, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        policy.actor_w2.zero_()
+        policy.actor_b2.fill_(value)
+        policy.log_std.fill_(-20.0)
+    return policy
+
+
+@pytest.mark.parametrize(
+    ("env_id", "expected_energy"),
+    [
+        # Humanoid (PGMORL): 3 + 3 − 4·Σa² with the raw action 2.0 on 17 dimensions
+        ("mo-Humanoid-v2", 6.0 - 4.0 * 17 * 4.0),
+        # HalfCheetah clips to the box first: 4 + 1 − Σ1² over 6 dimensions
+        ("mo-HalfCheetah-v2", 5.0 - 6.0),
+    ],
+)
+def test_the_env_decides_whether_actions_are_clipped(env_id, expected_energy):
+    import gymnasium
+
+    import mo_mujoco_envs  # noqa: F401
+
+    env = gymnasium.make_vec(
+        env_id,
+        num_envs=1,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.SAME_STEP,
+    )
+    collector = RolloutCollector(env, 1, config=PPOConfig(), seed=0)
+    r = collector.collect(_box_policy(env, 2.0), 3)
+    np.testing.assert_array_equal(r.actions, 2.0)  # stored as sampled
+    np.testing.assert_array_equal(r.raw_rewards[..., 1], expected_energy)
+    collector.close()

@@ -58,9 +58,13 @@ class ToyPointMassVectorEnv(VectorEnv):
         self._pos = np.zeros((num_envs, 2))
         self._time = np.zeros(num_envs, dtype=np.int64)
 
-    def _make_rngs(self, seed: int | None) -> list[np.random.Generator]:
+    def _make_rngs(self, seed: int | list[int] | None) -> list[np.random.Generator]:
         if seed is None:
             return [np.random.default_rng() for _ in range(self.num_envs)]
+        if isinstance(seed, list):  # one seed per env, as gymnasium's vector envs take
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
+            return [np.random.default_rng(s) for s in seed]
         return [np.random.default_rng(seed + i) for i in range(self.num_envs)]
 
     def _reset_envs(self, idx: np.ndarray) -> None:
@@ -72,7 +76,7 @@ class ToyPointMassVectorEnv(VectorEnv):
         return np.column_stack([self._pos, self._time / self.max_episode_steps])
 
     def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is not None:
             self._rngs = self._make_rngs(seed)

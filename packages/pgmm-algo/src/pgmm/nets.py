@@ -545,6 +545,38 @@ class StackedPolicy(nn.Module):
             policy.load_policy_state(k, state)
         return policy
 
+    @classmethod
+    def concatenate(cls, stacks: Sequence[StackedPolicy]) -> StackedPolicy:
+        """One stack of copies of all the policies of ``stacks``, in order (parameters and
+        normaliser buffers); the stacks must have the same sizes and settings."""
+        if len(stacks) == 0:
+            raise ValueError("stacks: expected at least one stack, got none")
+        first = stacks[0]
+        settings = (first.obs_dim, first.act_dim, first.reward_dim, first.hidden_sizes)
+        for stack in stacks[1:]:
+            other = (stack.obs_dim, stack.act_dim, stack.reward_dim, stack.hidden_sizes)
+            flags = (stack.normalize_obs, stack.obs_clip)
+            if other != settings or flags != (first.normalize_obs, first.obs_clip):
+                raise ValueError(
+                    "stacks: expected stacks of the same sizes and settings "
+                    f"(obs, act, reward, hidden) = {settings}, got {other}"
+                )
+        policy = cls(
+            sum(stack.num_policies for stack in stacks),
+            first.obs_dim,
+            first.act_dim,
+            first.reward_dim,
+            hidden_sizes=first.hidden_sizes,
+            normalize_obs=first.normalize_obs,
+            obs_clip=first.obs_clip,
+            _initialise=False,
+        )
+        with torch.no_grad():
+            policy._flat.copy_(torch.cat([stack.flat_parameters for stack in stacks]))
+            for name in _BUFFERS:
+                getattr(policy, name).copy_(torch.cat([getattr(s, name) for s in stacks]))
+        return policy
+
     def select(self, indices: Sequence[int]) -> StackedPolicy:
         """A new stack holding copies of the policies at ``indices`` (repeats allowed)."""
         indices = [self._check_index(k) for k in indices]

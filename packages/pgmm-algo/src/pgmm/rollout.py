@@ -401,7 +401,9 @@ class _JointMoments:
         self.mean = np.concatenate([policy.obs_mean.numpy(), policy.ret_mean.numpy()], axis=1)
         self.var = np.concatenate([policy.obs_var.numpy(), policy.ret_var.numpy()], axis=1)
         counts = (policy.obs_count.numpy(), policy.ret_count.numpy())
-        self.count = np.concatenate([np.repeat(c[:, None], w, 1) for c, w in zip(counts, (d, m))], 1)
+        self.count = np.concatenate(
+            [np.repeat(c[:, None], w, 1) for c, w in zip(counts, (d, m), strict=True)], 1
+        )
         self.std = np.sqrt(self.var + _NORM_EPS)
         c = d + m
         self._batch_mean = np.empty((k, c))
@@ -417,7 +419,12 @@ class _JointMoments:
         n = self.e
         cols = slice(lo, hi)
         batch = batch[..., cols]
-        mean, var, count, std = self.mean[:, cols], self.var[:, cols], self.count[:, cols], self.std[:, cols]
+        mean, var, count, std = (
+            self.mean[:, cols],
+            self.var[:, cols],
+            self.count[:, cols],
+            self.std[:, cols],
+        )
         bm, bv = self._batch_mean[:, cols], self._batch_var[:, cols]
         centred = self._centred[..., cols]
         total, delta = self._total[:, cols], self._delta[:, cols]

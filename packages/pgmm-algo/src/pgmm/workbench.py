@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -135,26 +136,48 @@ class Workbench:
 
     def evaluate(self, policy: StackedPolicy) -> np.ndarray:
         """Objective vectors F(π) [K, m]: raw undiscounted returns of deterministic episodes."""
-        k = policy.num_policies
+        return self.evaluate_many([policy])[0]
+
+    def evaluate_many(self, policies: Sequence[StackedPolicy]) -> list[np.ndarray]:
+        """F(π) of several stacks in one batched pass: one vector env runs all their episodes.
+
+        Stack j gets the episode seeds that the j-th of as many :meth:`evaluate` calls in a row
+        would get, so the results are those of the separate calls, at a fraction of the cost
+        (every env step serves all the stacks).
+        """
+        sizes = [p.num_policies for p in policies]
+        if not sizes:
+            return []
         episodes = self.run.eval_episodes
-        if k not in self._eval_envs:
+        num_envs = sum(sizes) * episodes
+        if num_envs not in self._eval_envs:
             if len(self._eval_envs) >= _EVAL_ENV_CACHE:  # stacks of many sizes: keep a few
                 oldest = next(iter(self._eval_envs))
                 self._eval_envs.pop(oldest).close()
-            self._eval_envs[k] = self._make_vector_env(k * episodes)
+            self._eval_envs[num_envs] = self._make_vector_env(num_envs)
         started = time.perf_counter()
+        first = self.counters.evaluations
+        seeds: int | list[int] = _seed_for(self.run.seed, 3, first)
+        if len(sizes) > 1:
+            seeds = [
+                _seed_for(self.run.seed, 3, first + j) + i
+                for j, k in enumerate(sizes)
+                for i in range(k * episodes)
+            ]
+        policy = policies[0] if len(policies) == 1 else StackedPolicy.concatenate(policies)
         result = evaluate(
-            self._eval_envs[k],
+            self._eval_envs[num_envs],
             policy,
             episodes_per_policy=episodes,
             deterministic=True,
-            seed=_seed_for(self.run.seed, 3, self.counters.evaluations),
+            seed=seeds,
         )
         self.counters.add_time("evaluation", started)
-        self.counters.evaluations += 1
+        self.counters.evaluations += len(sizes)
         self.counters.eval_steps += int(result.num_steps)
         check_finite("evaluation", objectives=result.objectives)
-        return np.asarray(result.objectives, dtype=np.float64)
+        objectives = np.asarray(result.objectives, dtype=np.float64)
+        return np.split(objectives, np.cumsum(sizes)[:-1])
 
     def measure(self, policy: StackedPolicy, rollout: Rollout | None = None) -> np.ndarray:
         """F(π) [K, m] as ``objective_estimate`` says.

@@ -56,6 +56,7 @@ Choices where the paper leaves room (each is a config field of
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -72,6 +73,18 @@ from pgmm.prediction import ImprovementModel, TaskBuffer
 from pgmm.rollout import Rollout
 from pgmm.selection import candidate_preferences, hybrid_metric, select_tasks
 from pgmm.workbench import Workbench, check_finite
+
+
+@dataclass
+class _Augmented:
+    """Algorithm 3's policies of one iteration, before their evaluation."""
+
+    policy: StackedPolicy
+    weights: np.ndarray
+    parents: np.ndarray
+    adapted_objectives: np.ndarray
+    estimates: np.ndarray
+    to_measure: np.ndarray
 
 
 class PGMetaMORL:
@@ -126,11 +139,20 @@ class PGMetaMORL:
         )
 
         # line 11: Data Augment (Algorithm 3) for every adapted policy at once
-        if cfg.augment_preferences > 0:
-            new_entries += self._data_augment(tasks, adapted_objectives)
+        augmented = (
+            self._data_augment(tasks, adapted_objectives) if cfg.augment_preferences else None
+        )
 
         # line 13: first-order meta-update on the adapted policies' data (Eq. 2)
         meta_update(bench, self.meta, self.meta_optimizer, tasks, updates=cfg.meta_updates)
+
+        # F of the augmented policies worth measuring and of the updated θ, in one batched
+        # evaluation (neither depends on the other, nor on the meta-update's RNG use)
+        to_measure = [] if augmented is None or not len(augmented.to_measure) else [augmented]
+        stacks = [a.policy.select(a.to_measure.tolist()) for a in to_measure]
+        measured = bench.evaluate_many([*stacks, *([] if from_rollouts else [self.meta])])
+        if augmented is not None:
+            new_entries += self._augmented_entries(augmented, measured[0] if to_measure else None)
 
         # line 14: update the Pareto archive
         self.archive.add(new_entries)
@@ -138,17 +160,16 @@ class PGMetaMORL:
         # lines 15-16: fit Δ on R and select the next n tasks (Algorithm 4), predicting from
         # the updated θ's measured F (with 'rollout', from θ before the update: no new samples)
         if not from_rollouts:
-            self.meta_objectives = bench.evaluate(self.meta)[0]
+            self.meta_objectives = measured[-1][0]
         started = time.perf_counter()
         self.preferences = self._select_tasks(self.meta_objectives)
         bench.counters.add_time("selection", started)
         self.iteration += 1
 
     # --- pieces ---------------------------------------------------------------------------------
-    def _data_augment(
-        self, tasks: AdaptedTasks, adapted_objectives: np.ndarray
-    ) -> list[ArchiveEntry]:
-        """Algorithm 3 for all n adapted policies at once: n·M one-pass PPO steps on D_i."""
+    def _data_augment(self, tasks: AdaptedTasks, adapted_objectives: np.ndarray) -> _Augmented:
+        """Algorithm 3 for all n adapted policies at once: n·M one-pass PPO steps on D_i, their
+        F estimates and which of them to measure (all of them with 'evaluate')."""
         bench, cfg = self.bench, self.config
         adapted, rollout = tasks.policy, tasks.rollout
         n, m, big_m = adapted.num_policies, bench.reward_dim, cfg.augment_preferences
@@ -169,30 +190,35 @@ class PGMetaMORL:
             rollout,
             parents,
         )
-        measured: np.ndarray | None = None
         if cfg.augment_estimate == "evaluate":
-            measured = bench.evaluate(augmented)
-            estimates = measured
-            to_archive = np.arange(n * big_m)
+            to_measure = np.arange(n * big_m)
         else:
-            to_archive = self._worth_measuring(estimates, adapted_objectives)
-        for j in range(n * big_m):
+            to_measure = self._worth_measuring(estimates, adapted_objectives)
+        return _Augmented(augmented, weights, parents, adapted_objectives, estimates, to_measure)
+
+    def _augmented_entries(
+        self, aug: _Augmented, measured: np.ndarray | None
+    ) -> list[ArchiveEntry]:
+        """R gets Algorithm 3's tuples (measured F with 'evaluate', else the estimates); the
+        measured augmented policies become archive candidates."""
+        estimates = measured if self.config.augment_estimate == "evaluate" else aug.estimates
+        assert estimates is not None
+        for j in range(len(aug.parents)):
             self.buffer.append(
-                weights[j], adapted_objectives[parents[j]], estimates[j], self.iteration
+                aug.weights[j], aug.adapted_objectives[aug.parents[j]], estimates[j], self.iteration
             )
-        if len(to_archive) == 0:
-            return []
         if measured is None:
-            measured = np.empty_like(estimates)
-            measured[to_archive] = bench.evaluate(augmented.select(to_archive.tolist()))
+            return []
+        objectives = np.empty_like(aug.estimates)
+        objectives[aug.to_measure] = measured
         return archive_entries(
-            bench,
-            augmented,
-            weights,
-            measured,
+            self.bench,
+            aug.policy,
+            aug.weights,
+            objectives,
             iteration=self.iteration,
             origin="augmented",
-            indices=to_archive.tolist(),
+            indices=aug.to_measure.tolist(),
         )
 
     def _surrogate_improvement(
