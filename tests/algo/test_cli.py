@@ -179,3 +179,26 @@ def test_eval_reproduces_the_archived_objectives(tmp_path, normalize, capsys):
     np.testing.assert_allclose(
         sorted(map(tuple, again.objectives)), sorted(tuple(e["objectives"]) for e in stored)
     )
+
+
+def _imported_modules(*args: str) -> set[str]:
+    """Top-level names of the modules ``python -m pgmm ARGS`` imports (-X importtime)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    done = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "pgmm", *args],
+        capture_output=True, text=True, env=env, check=True,
+    )  # fmt: skip
+    names = [line.rsplit("|", 1)[-1].strip() for line in done.stderr.splitlines()]
+    return {name for name in names if name and not name.startswith("import time")}
+
+
+@pytest.mark.parametrize("args", [["--help"], ["train", "--help"], ["envs"]])
+def test_help_and_envs_start_without_torch_or_rendering(args):
+    modules = _imported_modules(*args)
+    assert "pgmm.cli" in modules  # the list is real
+    for heavy in ("torch", "gymnasium.envs.mujoco.mujoco_rendering", "glfw", "OpenGL"):
+        assert heavy not in modules, f"pgmm {' '.join(args)} imports {heavy}"

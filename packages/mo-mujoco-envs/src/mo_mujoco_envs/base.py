@@ -32,7 +32,6 @@ from typing import Any, ClassVar
 import gymnasium
 import mujoco
 import numpy as np
-from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 from gymnasium.spaces import Box
 from gymnasium.utils import EzPickle
 
@@ -198,6 +197,10 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         self.reward_dim = self.reward_space.shape[0]
 
         self.render_mode = render_mode
+        # Imported here: the renderer's import (glfw, OpenGL) costs more than the whole physics
+        # stack, and the batched vector env and `pgmm envs` never render.
+        from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
         self.mujoco_renderer = MujocoRenderer(
             self.model,
             self.data,

@@ -70,7 +70,9 @@ __all__ = [
 
 def _stock_spec(filename: str) -> mujoco.MjSpec:
     """Gymnasium's shipped asset ``filename`` as an editable spec."""
-    path = importlib.resources.files("gymnasium.envs.mujoco") / "assets" / filename
+    # The folder is found from the parent package: importing gymnasium.envs.mujoco itself
+    # would import gymnasium's renderer (glfw, OpenGL), which building a model never needs.
+    path = importlib.resources.files("gymnasium.envs") / "mujoco" / "assets" / filename
     return mujoco.MjSpec.from_file(str(path))
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 import time
 import tomllib
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from pgmm.algorithms import algorithm_names, config_class
 from pgmm.config import (
     PPOConfig,
     RunConfig,
@@ -26,16 +28,12 @@ from pgmm.config import (
     config_to_dict,
     parse_field_text,
 )
-from pgmm.runs import RunFolder, RunFolderError
-from pgmm.trainer import (
-    Settings,
-    algorithm_names,
-    algorithm_spec,
-    front_table,
-    replace_total_steps,
-    train,
-)
-from pgmm.workbench import TrainingDivergedError
+
+if typing.TYPE_CHECKING:
+    from pgmm.trainer import Settings
+
+# torch, the physics and the learners are imported by the commands that use them, so that
+# `pgmm --help`, `pgmm train --help` and `pgmm envs` start in a fraction of a second.
 
 # `--env` is what users type; the config field is `env_id`.
 _ALIASES = {"env_id": ("--env", "--env-id")}
@@ -52,15 +50,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.handler(args) or 0)
-    except (CLIError, ValueError, RunFolderError) as exc:
-        print(f"pgmm {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except TrainingDivergedError as exc:
-        print(f"pgmm {args.command}: training stopped: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(f"pgmm {args.command}: interrupted", file=sys.stderr)
         return 130
+    except _user_errors() as exc:  # an except clause's classes are looked up on an exception
+        print(f"pgmm {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except _divergence_error() as exc:
+        print(f"pgmm {args.command}: training stopped: {exc}", file=sys.stderr)
+        return 1
+
+
+def _user_errors() -> tuple[type[Exception], ...]:
+    from pgmm.runs import RunFolderError
+
+    return (CLIError, ValueError, RunFolderError)
+
+
+def _divergence_error() -> type[Exception]:
+    from pgmm.workbench import TrainingDivergedError
+
+    return TrainingDivergedError
 
 
 def _pre_parse_algo(argv: list[str]) -> str:
@@ -97,7 +107,7 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     for section, cls in (
         ("run", RunConfig),
         ("ppo", PPOConfig),
-        ("algorithm", algorithm_spec(algo).config_class),
+        ("algorithm", config_class(algo)),
     ):
         group = p.add_argument_group(f"[{section}] settings")
         _add_config_options(group, cls, section)
@@ -176,12 +186,14 @@ def _add_config_options(group: Any, cls: type, section: str) -> None:
 
 
 def _settings_from_args(args: argparse.Namespace) -> Settings:
+    from pgmm.trainer import Settings
+
     algo = args.algo or "pg-meta-morl"
-    spec = algorithm_spec(algo)
+    algorithm_class = config_class(algo)
     tables: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
     if args.config is not None:
         tables = _read_toml(args.config, tables)
-    classes = {"run": RunConfig, "ppo": PPOConfig, "algorithm": spec.config_class}
+    classes = {"run": RunConfig, "ppo": PPOConfig, "algorithm": algorithm_class}
     for key, value in vars(args).items():
         if "." in key:
             section, name = key.split(".", 1)
@@ -193,7 +205,7 @@ def _settings_from_args(args: argparse.Namespace) -> Settings:
         algo=algo,
         run=config_from_mapping(RunConfig, tables["run"], where="[run]"),
         ppo=config_from_mapping(PPOConfig, tables["ppo"], where="[ppo]"),
-        algorithm=config_from_mapping(spec.config_class, tables["algorithm"], where="[algorithm]"),
+        algorithm=config_from_mapping(algorithm_class, tables["algorithm"], where="[algorithm]"),
     )
 
 
@@ -215,6 +227,9 @@ def _read_toml(path: Path, tables: dict[str, dict[str, Any]]) -> dict[str, dict[
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
+    from pgmm.runs import RunFolder
+    from pgmm.trainer import Settings, front_table, replace_total_steps, train
+
     progress = "log" if args.quiet else "bar"
     if args.resume is not None:
         run = RunFolder.open(args.resume)
@@ -309,6 +324,8 @@ def _parse_weights(text: str, reward_dim: int) -> np.ndarray:
 
 def _cmd_adapt(args: argparse.Namespace) -> int:
     from pgmm.adaptation import adapt_run
+    from pgmm.runs import RunFolder
+    from pgmm.trainer import Settings
 
     if args.iterations <= 0:
         raise CLIError(f"--iterations: expected a positive number, got {args.iterations}")
@@ -339,6 +356,8 @@ def _cmd_adapt(args: argparse.Namespace) -> int:
 
 def _cmd_eval(args: argparse.Namespace) -> int:
     from pgmm.adaptation import evaluate_run
+    from pgmm.runs import RunFolder
+    from pgmm.trainer import Settings, front_table
 
     if args.episodes <= 0:
         raise CLIError(f"--episodes: expected a positive number, got {args.episodes}")
@@ -357,6 +376,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from pgmm.plotting import plot_run
+    from pgmm.runs import RunFolder
 
     run = RunFolder.open(args.run)
     out = args.out or run.path / "front.png"
@@ -393,6 +413,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_envs(args: argparse.Namespace) -> int:
+    if "mujoco" not in sys.modules:
+        # Listing the envs compiles their models but never renders: spare mujoco's import of
+        # an OpenGL context (this process ends after printing).
+        os.environ["MUJOCO_GL"] = "disable"
     from pgmm.envs import describe_envs
 
     print(describe_envs())

@@ -22,13 +22,7 @@ import numpy as np
 
 from pgmm.archive import ParetoArchive
 from pgmm.config import (
-    MetaMORLConfig,
-    MOEADConfig,
-    NSGA2Config,
-    PGMetaMORLConfig,
-    PGMORLConfig,
     PPOConfig,
-    RAConfig,
     RunConfig,
     config_from_mapping,
     config_to_dict,
@@ -58,25 +52,17 @@ class AlgorithmSpec:
 
 
 def _algorithms() -> dict[str, AlgorithmSpec]:
-    from pgmm.algorithms.meta_morl import MetaMORL
-    from pgmm.algorithms.moead import MOEAD
-    from pgmm.algorithms.nsga2 import NSGA2
-    from pgmm.algorithms.pg_meta_morl import PGMetaMORL
-    from pgmm.algorithms.pgmorl import PGMORL
-    from pgmm.algorithms.ra import RadialAlgorithm
+    from pgmm.algorithms import algorithm_names, config_class, learner_class
 
     return {
-        "pg-meta-morl": AlgorithmSpec(PGMetaMORLConfig, PGMetaMORL),
-        "ra": AlgorithmSpec(RAConfig, RadialAlgorithm),
-        "moead": AlgorithmSpec(MOEADConfig, MOEAD),
-        "meta-morl": AlgorithmSpec(MetaMORLConfig, MetaMORL),
-        "pgmorl": AlgorithmSpec(PGMORLConfig, PGMORL),
-        "nsga2": AlgorithmSpec(NSGA2Config, NSGA2),
+        name: AlgorithmSpec(config_class(name), learner_class(name)) for name in algorithm_names()
     }
 
 
 def algorithm_names() -> list[str]:
-    return sorted(_algorithms())
+    from pgmm.algorithms import algorithm_names
+
+    return algorithm_names()
 
 
 def algorithm_spec(name: str) -> AlgorithmSpec:
