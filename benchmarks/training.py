@@ -1,91 +1,168 @@
-"""End-to-end training speed of PG-Meta-MORL, split by phase, beside the raw physics speed.
+"""End-to-end training speed, split by phase, as ratios to the raw physics of the same copies.
 
 Usage::
 
-    python benchmarks/training.py [--env mo-HalfCheetah-v2] [--total-steps 200000] [--algo pg-meta-morl]
+    python benchmarks/training.py [--env mo-HalfCheetah-v2 | --env all] [--total-steps 200000]
+        [--algo pg-meta-morl] [--before /tmp/before] [--repeats 1]
 
-Prints one table: learning env-steps per second of the whole run (wall time of the iterations,
-including evaluation and task selection, excluding start-up), the seconds spent in rollouts,
-PPO updates, evaluation and task selection, and for reference the raw physics throughput of the
-same environment (open-loop batched stepping of as many copies as the run's task rollouts use,
-no policy, in the same process). Target (issue 4): at least 6,500 learning steps/s on
-mo-HalfCheetah-v2, 10x morl-baselines' PGMORL (651 steps/s on this machine).
+Each run trains with the default config in a fresh process (``python -m`` of this file with
+``--child``), then, in the same process, times the raw physics: open-loop batched stepping of
+as many copies as the run's task rollouts use (n tasks x env copies), no policy. Printed per
+environment: learning env steps per second of the whole run (wall time of the iterations,
+including evaluation and task selection, excluding start-up) and during the rollouts, both as
+a fraction of that physics speed; evaluation steps per second as a fraction of the rollouts';
+and the seconds per iteration of each phase. ``--before DIR`` runs the same with the sources
+of another checkout (e.g. ``git worktree add /tmp/before <commit>``) in the same invocation,
+run for run alternately, so that both are measured under the same machine load.
+
+Targets (issue 10, HalfCheetah, default config): end to end >= 0.25x physics, rollouts >= 0.7x
+physics, evaluation >= 1.0x the rollouts' steps/s.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
-import gymnasium
-import numpy as np
-
-from pgmm.config import PPOConfig, RunConfig
-from pgmm.envs import env_dims
-from pgmm.trainer import Settings, algorithm_spec, train
+HERE = Path(__file__).resolve().parents[1]
+PACKAGES = ("mo-metrics", "mo-mujoco-envs", "pgmm-algo")
+ENVS = (
+    "mo-HalfCheetah-v2",
+    "mo-Hopper-v2",
+    "mo-Hopper-v3",
+    "mo-Swimmer-v2",
+    "mo-Walker2d-v2",
+    "mo-Ant-v2",
+    "mo-Humanoid-v2",
+)
 
 
 def physics_steps_per_second(env_id: str, num_envs: int, steps: int = 2000) -> float:
     """Batched vector env stepped with random actions: the ceiling for learning throughput."""
+    import gymnasium
+    import numpy as np
+
+    import mo_mujoco_envs  # noqa: F401
+
     envs = gymnasium.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     low, high = envs.single_action_space.low, envs.single_action_space.high
     actions = rng.uniform(low, high, size=(steps, num_envs, len(low))).astype(np.float32)
-    start = time.perf_counter()
-    for t in range(steps):
-        envs.step(actions[t])
-    elapsed = time.perf_counter() - start
+    best = float("inf")
+    for _ in range(3):  # best of three: the machine is shared
+        start = time.perf_counter()
+        for t in range(steps // 3):
+            envs.step(actions[t])
+        best = min(best, time.perf_counter() - start)
     envs.close()
-    return steps * num_envs / elapsed
+    return (steps // 3) * num_envs / best
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="mo-HalfCheetah-v2")
-    parser.add_argument("--algo", default="pg-meta-morl")
-    parser.add_argument("--total-steps", type=float, default=200_000)
-    args = parser.parse_args()
+def child(env_id: str, algo: str, total_steps: int) -> dict[str, float]:
+    """One training run and its physics reference, in this process."""
+    from pgmm.config import PPOConfig, RunConfig
+    from pgmm.envs import env_dims
+    from pgmm.trainer import Settings, algorithm_spec, train
 
     ppo = PPOConfig()
-    algo_config = algorithm_spec(args.algo).config_class()
+    algo_config = algorithm_spec(algo).config_class()
     settings = Settings(
-        algo=args.algo,
-        run=RunConfig(env_id=args.env, total_steps=int(args.total_steps), seed=0),
+        algo=algo,
+        run=RunConfig(env_id=env_id, total_steps=total_steps, seed=0),
         ppo=ppo,
         algorithm=algo_config,
     )
     result = train(settings, None, progress="none")
     last = result.metrics[-1]
-    wall = last["wall_seconds"]
-    tasks = getattr(algo_config, "num_tasks", 6)
-    copies = tasks * ppo.with_env_copies_for(env_dims(args.env).max_episode_steps).num_envs
-    physics = physics_steps_per_second(args.env, copies)
+    tasks = getattr(algo_config, "num_tasks", None) or 6
+    copies = tasks * ppo.with_env_copies_for(env_dims(env_id).max_episode_steps).num_envs
+    return {
+        "learning_steps": result.learning_steps,
+        "eval_steps": result.eval_steps,
+        "iterations": int(last["iteration"]),
+        "wall": last["wall_seconds"],
+        "rollout": last["rollout_seconds"],
+        "update": last["update_seconds"],
+        "evaluation": last["eval_seconds"],
+        "selection": last.get("selection_seconds", 0.0),
+        "copies": copies,
+        "physics": physics_steps_per_second(env_id, copies),
+    }
 
-    rows = [
-        ("learning env steps", f"{result.learning_steps:,}"),
-        ("evaluation env steps (not in the budget)", f"{result.eval_steps:,}"),
-        ("iterations", f"{int(last['iteration'])}"),
-        ("wall time of the iterations [s]", f"{wall:.1f}"),
-        ("  rollouts [s]", f"{last['rollout_seconds']:.1f}"),
-        ("  PPO updates [s]", f"{last['update_seconds']:.1f}"),
-        ("  evaluation [s]", f"{last['eval_seconds']:.1f}"),
-        ("  task selection [s]", f"{last['selection_seconds']:.2f}"),
-        ("learning steps/s, end to end", f"{result.learning_steps / wall:,.0f}"),
-        (
-            "learning steps/s during rollouts",
-            f"{result.learning_steps / last['rollout_seconds']:,.0f}",
-        ),
-        (f"raw physics steps/s ({copies} copies, no policy)", f"{physics:,.0f}"),
-        (
-            "target: end to end >= 6,500 steps/s",
-            "met" if result.learning_steps / wall >= 6500 else "MISSED",
-        ),
-    ]
-    width = max(len(name) for name, _ in rows)
-    print(f"{args.algo} on {args.env}, {int(args.total_steps):,} step budget, PPOConfig defaults")
-    for name, value in rows:
-        print(f"{name.ljust(width)}  {value:>12}")
+
+def run_child(tree: Path, env_id: str, algo: str, total_steps: int) -> dict[str, float]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(str(tree / "packages" / p / "src") for p in PACKAGES)
+    env.setdefault("MUJOCO_GL", "egl")
+    command = [sys.executable, str(Path(__file__).resolve()), "--child", "--env", env_id]
+    command += ["--algo", algo, "--total-steps", str(total_steps)]
+    done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def ratios(r: dict[str, float]) -> dict[str, float]:
+    learning, wall = r["learning_steps"], r["wall"]
+    rollout_rate = learning / r["rollout"]
+    eval_rate = r["eval_steps"] / r["evaluation"] if r["evaluation"] > 0 else float("nan")
+    per_iteration = r["iterations"]
+    return {
+        "e2e": learning / wall,
+        "e2e_x": learning / wall / r["physics"],
+        "rollout_x": rollout_rate / r["physics"],
+        "eval_x": eval_rate / rollout_rate,
+        "update_it": r["update"] / per_iteration,
+        "rollout_it": r["rollout"] / per_iteration,
+        "eval_it": r["evaluation"] / per_iteration,
+        "physics": r["physics"],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="mo-HalfCheetah-v2", help="an env id or 'all'")
+    parser.add_argument("--algo", default="pg-meta-morl")
+    parser.add_argument("--total-steps", type=float, default=200_000)
+    parser.add_argument("--before", type=Path, help="another checkout, measured alongside")
+    parser.add_argument("--repeats", type=int, default=1, help="runs per tree (median shown)")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    steps = int(args.total_steps)
+    if args.child:
+        print(json.dumps(child(args.env, args.algo, steps)))
+        return
+
+    envs = ENVS if args.env == "all" else tuple(args.env.split(","))
+    trees = [("now", HERE)] + ([("before", args.before)] if args.before else [])
+    print(
+        f"{args.algo}, {steps:,}-step budget, default config, {args.repeats} run(s) per row "
+        f"(median); physics = raw batched vector-env steps/s of the same copies, no policy"
+    )
+    header = (
+        f"{'environment':<18} {'tree':<7} {'e2e steps/s':>11} {'e2e/phys':>8} "
+        f"{'rollout/phys':>12} {'eval/rollout':>12} {'rollout s/it':>12} "
+        f"{'update s/it':>11} {'eval s/it':>9} {'physics':>8}"
+    )
+    print(header)
+    for env_id in envs:
+        runs: dict[str, list[dict[str, float]]] = {name: [] for name, _ in trees}
+        for _ in range(args.repeats):
+            for name, tree in trees:  # alternately, so both see the same machine load
+                runs[name].append(ratios(run_child(tree, env_id, args.algo, steps)))
+        for name, _ in trees:
+            med = {key: statistics.median(r[key] for r in runs[name]) for key in runs[name][0]}
+            print(
+                f"{env_id:<18} {name:<7} {med['e2e']:>11,.0f} {med['e2e_x']:>8.2f} "
+                f"{med['rollout_x']:>12.2f} {med['eval_x']:>12.2f} {med['rollout_it']:>12.2f} "
+                f"{med['update_it']:>11.2f} {med['eval_it']:>9.2f} {med['physics']:>8,.0f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
