@@ -1,8 +1,13 @@
-"""``pgmm plot``: the front in objective space and HV / sparsity over env steps, as a PNG."""
+"""Figures: ``pgmm plot`` (the front and HV / sparsity over env steps, as a PNG) and the figures
+``pgmm report`` embeds."""
 
 from __future__ import annotations
 
+import io
+import itertools
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -59,3 +64,159 @@ def plot_run(run: RunFolder, out: str | Path) -> Path:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+# --- figures of `pgmm report` ---------------------------------------------------------------------
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure_png(fig: Any, *, dpi: int = 110) -> bytes:
+    """The figure as PNG bytes; closes it."""
+    plt = _pyplot()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def _projections(m: int) -> list[tuple[int, int]]:
+    return [(0, 1)] if m == 2 else list(itertools.combinations(range(m), 2))
+
+
+def front_figure(
+    objectives: Any,
+    names: Sequence[str],
+    labels: Sequence[str],
+    *,
+    highlight: Sequence[int] = (),
+    title: str = "",
+) -> Any:
+    """The front with every point labelled; ``highlight``ed points in orange, bold.
+
+    Two objectives: one scatter; more: one scatter per pair of objectives.
+    """
+    plt = _pyplot()
+    points = np.asarray(objectives, dtype=np.float64).reshape(-1, len(names))
+    pairs = _projections(len(names))
+    fig, axes = plt.subplots(
+        1, len(pairs), figsize=(8.4 if len(pairs) == 1 else 4.6 * len(pairs), 4.8)
+    )
+    axes = np.atleast_1d(axes)
+    marked = set(int(i) for i in highlight)
+    plain = [i for i in range(len(points)) if i not in marked]
+    for ax, (a, b) in zip(axes, pairs, strict=True):
+        ax.scatter(points[plain, a], points[plain, b], s=18, color="tab:blue", zorder=2)
+        if marked:
+            sel = sorted(marked)
+            ax.scatter(
+                points[sel, a],
+                points[sel, b],
+                s=60,
+                color="tab:orange",
+                zorder=3,
+                edgecolors="black",
+                linewidths=0.6,
+            )
+        order = np.argsort(points[:, a])
+        for rank, i in enumerate(order):
+            # alternate above and below so that labels of neighbouring points overlap less
+            dy = 6 if rank % 2 == 0 else -11
+            ax.annotate(
+                labels[i],
+                (points[i, a], points[i, b]),
+                textcoords="offset points",
+                xytext=(4, dy),
+                fontsize=7.5,
+                fontweight="bold" if i in marked else "normal",
+                color="tab:orange" if i in marked else "0.25",
+            )
+        ax.set_xlabel(names[a])
+        ax.set_ylabel(names[b])
+        ax.grid(alpha=0.3)
+        ax.margins(0.12)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def quality_figure(metrics: Sequence[Mapping[str, float]]) -> Any:
+    """Hypervolume and sparsity of the archive over learning steps, one panel each."""
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.4))
+    steps = np.array([row["learning_steps"] for row in metrics], dtype=np.float64)
+    for ax, key, color in ((left, "hypervolume", "tab:blue"), (right, "sparsity", "tab:red")):
+        if len(steps):
+            ax.plot(steps, [row[key] for row in metrics], "o-", ms=3, lw=1.2, color=color)
+        else:
+            ax.text(0.5, 0.5, "no iteration finished", ha="center", transform=ax.transAxes)
+        ax.set_xlabel("learning env steps")
+        ax.set_title(key + (" (lower is better)" if key == "sparsity" else ""))
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def point_figure(objectives: Any, index: int, names: Sequence[str]) -> Any:
+    """A small front with one point marked: where the policy beside it sits."""
+    plt = _pyplot()
+    points = np.asarray(objectives, dtype=np.float64).reshape(-1, len(names))
+    a, b = 0, 1
+    fig, ax = plt.subplots(figsize=(2.6, 2.2))
+    ax.scatter(points[:, a], points[:, b], s=10, color="0.6")
+    ax.scatter(
+        points[index, a],
+        points[index, b],
+        s=70,
+        color="tab:orange",
+        marker="*",
+        edgecolors="black",
+        linewidths=0.5,
+        zorder=3,
+    )
+    ax.set_xlabel(names[a], fontsize=8)
+    ax.set_ylabel(names[b], fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.margins(0.15)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def fronts_figure(fronts: Mapping[str, Any], names: Sequence[str], title: str) -> Any:
+    """Several algorithms' fronts in one figure (one colour each), projected pairwise for m > 2."""
+    plt = _pyplot()
+    pairs = _projections(len(names))
+    fig, axes = plt.subplots(
+        1, len(pairs), figsize=(8.4 if len(pairs) == 1 else 4.6 * len(pairs), 4.8)
+    )
+    axes = np.atleast_1d(axes)
+    plotted = False
+    for label, front in fronts.items():
+        points = np.asarray(front, dtype=np.float64)
+        if points.size == 0:
+            continue
+        plotted = True
+        for ax, (a, b) in zip(axes, pairs, strict=True):
+            ax.scatter(points[:, a], points[:, b], s=14, label=label)
+    for ax, (a, b) in zip(axes, pairs, strict=True):
+        ax.set_xlabel(names[a])
+        ax.set_ylabel(names[b])
+        ax.grid(alpha=0.3)
+        if not plotted:
+            ax.text(
+                0.5, 0.5, "no non-negative objective vectors", ha="center", transform=ax.transAxes
+            )
+    if plotted:
+        axes[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
