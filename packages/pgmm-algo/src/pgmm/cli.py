@@ -128,6 +128,8 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="PNG file (default: RUN/front.png)")
     p.set_defaults(handler=_cmd_plot)
 
+    _add_render_parsers(sub)
+
     p = sub.add_parser(
         "bench",
         help="rerun the paper's comparison grid: Table I, Fig. 4 fronts, Fig. 5 adaptation",
@@ -148,6 +150,150 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p = sub.add_parser("envs", help="list the multi-objective environments")
     p.set_defaults(handler=_cmd_envs)
     return parser
+
+
+def _add_render_parsers(sub: Any) -> None:
+    p = sub.add_parser(
+        "render",
+        help="video of archived policies acting (deterministic episodes, captioned)",
+        description="Record deterministic episodes of a run's archived policies into a GIF or "
+        "an mp4 (mp4 needs the video extra: pip install 'pgmm-algo[video]'). Default: 5 "
+        "policies spread along the front, side by side. Headless: MUJOCO_GL=egl (the default).",
+    )
+    p.add_argument("run", type=Path, metavar="RUN")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--policy", help="archive ids to show, comma-separated (e.g. 12,40)")
+    which.add_argument(
+        "--weights",
+        action="append",
+        help="show the archived policy trained for the nearest preference, e.g. 0.3,0.7 "
+        "(repeat for several)",
+    )
+    p.add_argument(
+        "--count", type=int, default=5, help="policies spread along the front (default: 5)"
+    )
+    p.add_argument("--episodes", type=int, default=1, help="episodes per policy (default: 1)")
+    p.add_argument(
+        "--layout",
+        choices=("side-by-side", "sequence"),
+        default="side-by-side",
+        help="all policies at once in a grid (default) or one after another",
+    )
+    p.add_argument("--columns", type=int, help="grid columns (default: up to 5 in one row)")
+    p.add_argument("--size", default="256x192", help="picture size WxH (default: 256x192)")
+    p.add_argument(
+        "--every", type=int, help="a frame every N env steps (default: real time, <= 25 fps)"
+    )
+    p.add_argument("--max-steps", type=int, help="cut episodes to N steps (default: whole)")
+    p.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
+    p.add_argument(
+        "--camera", default="track", help="model camera (default: track, following the robot)"
+    )
+    p.add_argument("--shadows", action="store_true", help="draw shadows (slow in software GL)")
+    p.add_argument("--out", type=Path, required=True, help="FILE.mp4 or FILE.gif")
+    p.set_defaults(handler=_cmd_render)
+
+    p = sub.add_parser(
+        "report",
+        help="one self-contained HTML page of a run (or of a bench folder)",
+        description="Write an HTML file with everything embedded (opens from disk, offline): "
+        "for a run, the labelled front, animations of policies spread along it, H and S over "
+        "learning steps and the table of front policies; for a `pgmm bench` folder, the table "
+        "with ranks and the fronts of every environment.",
+    )
+    p.add_argument("run", type=Path, metavar="RUN", help="run folder or bench folder")
+    p.add_argument("--out", type=Path, help="HTML file (default: RUN/report.html)")
+    p.add_argument(
+        "--animations", type=int, default=5, help="policies to animate (default: 5; 0: none)"
+    )
+    p.add_argument(
+        "--animation-steps", type=int, default=150, help="env steps per animation (default: 150)"
+    )
+    p.add_argument(
+        "--animation-size", default="240x180", help="animation size WxH (default: 240x180)"
+    )
+    p.set_defaults(handler=_cmd_report)
+
+
+def _parse_size(text: str, option: str) -> tuple[int, int]:
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise CLIError(f"{option}: expected WIDTHxHEIGHT such as 256x192, got {text!r}") from None
+    if width <= 0 or height <= 0:
+        raise CLIError(f"{option}: expected positive sizes, got {text!r}")
+    return width, height
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from pgmm.envs import reward_dim_of
+    from pgmm.render import render_run, use_headless_gl
+
+    use_headless_gl()
+    run = RunFolder.open(args.run)
+    settings = Settings.from_dict(run.config())
+    ids = weights = None
+    if args.policy is not None:
+        try:
+            ids = [int(part) for part in args.policy.split(",") if part.strip()]
+        except ValueError:
+            raise CLIError(f"--policy: expected comma-separated ids, got {args.policy!r}") from None
+    if args.weights is not None:
+        m = reward_dim_of(settings.run.env_id)
+        weights = [_parse_weights(text, m) for text in args.weights]
+    for option, value in (("--count", args.count), ("--episodes", args.episodes)):
+        if value <= 0:
+            raise CLIError(f"{option}: expected a positive number, got {value}")
+    width, height = _parse_size(args.size, "--size")
+    result = render_run(
+        run,
+        args.out,
+        ids=ids,
+        weights=weights,
+        count=args.count,
+        episodes=args.episodes,
+        layout=args.layout,
+        columns=args.columns,
+        width=width,
+        height=height,
+        every=args.every,
+        max_steps=args.max_steps,
+        seed=args.seed,
+        camera=args.camera or None,
+        shadows=args.shadows,
+    )
+    names = _objective_names(settings.run.env_id)
+    for clip in result.clips:
+        returns = clip.returns.mean(axis=0)
+        print(
+            f"#{clip.entry_id} ω=({', '.join(f'{w:.3f}' for w in clip.preference)}): "
+            + ", ".join(f"{n} {f:.2f}" for n, f in zip(names, returns, strict=True))
+            + f" over {', '.join(str(n) for n in clip.lengths)} steps"
+        )
+    w, h = result.size
+    print(f"wrote {args.out} ({result.frames} frames, {w}x{h}, {result.fps:.3g} fps)")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from pgmm.render import use_headless_gl
+    from pgmm.report import write_report
+
+    use_headless_gl()
+    if args.animations < 0:
+        raise CLIError(f"--animations: expected a non-negative number, got {args.animations}")
+    if args.animation_steps <= 0:
+        raise CLIError(f"--animation-steps: expected a positive number, got {args.animation_steps}")
+    out = args.out or args.run / "report.html"
+    path = write_report(
+        args.run,
+        out,
+        animations=args.animations,
+        animation_steps=args.animation_steps,
+        animation_size=_parse_size(args.animation_size, "--animation-size"),
+    )
+    print(f"wrote {path}")
+    return 0
 
 
 def _add_config_options(group: Any, cls: type, section: str) -> None:
