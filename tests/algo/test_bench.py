@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 
+import numpy as np
 import pytest
 
 from pgmm.bench import (
@@ -14,7 +15,7 @@ from pgmm.bench import (
     make_plan,
     run_bench,
 )
-from pgmm.config import MOEADConfig, PGMetaMORLConfig, PPOConfig, RAConfig
+from pgmm.config import MOEADConfig, PGMetaMORLConfig, RAConfig
 
 TINY_PPO = {"steps_per_task": 64, "num_envs": 2, "update_epochs": 1, "num_minibatches": 2}
 
@@ -26,13 +27,7 @@ def test_average_ranks_by_hand():
 
 
 def test_table_layout_and_ranks_match_a_hand_made_example():
-    plan = BenchPlan(
-        envs=("envA", "envB"),
-        algos=("ra", "pg-meta-morl"),
-        seeds=(0, 1),
-        total_steps={"envA": 1, "envB": 1},
-        ppo=PPOConfig(),
-    )
+    plan = BenchPlan(envs=("envA", "envB"), algos=("ra", "pg-meta-morl"), seeds=(0, 1))
     stats = {
         ("envA", "ra", "H"): CellStats(5.0e6, 0.1e6, 2),
         ("envA", "pg-meta-morl", "H"): CellStats(6.0e6, 0.2e6, 2),
@@ -42,6 +37,10 @@ def test_table_layout_and_ranks_match_a_hand_made_example():
         ("envB", "pg-meta-morl", "H"): CellStats(2.0e4, 0.0, 2),
         ("envB", "ra", "S"): CellStats(1.0, 0.0, 2),
         ("envB", "pg-meta-morl", "S"): CellStats(3.0, 0.0, 2),
+        ("envA", "ra", "learning_steps"): CellStats(1.0e6, 0.0, 2),
+        ("envA", "pg-meta-morl", "learning_steps"): CellStats(0.98e6, 0.0, 2),
+        ("envA", "ra", "eval_steps"): CellStats(0.05e6, 0.0, 2),
+        ("envA", "pg-meta-morl", "eval_steps"): CellStats(0.31e6, 0.0, 2),
     }
     markdown, rows = build_table(plan, stats)
     lines = markdown.splitlines()
@@ -51,19 +50,32 @@ def test_table_layout_and_ranks_match_a_hand_made_example():
     assert "| envB | H (×10^4) | **4.00 ± 0.00 (1)** | 2.00 ± 0.00 (2) |" in lines
     assert "| Average rank | H | 1.50 | 1.50 |" in lines
     assert "| Average rank | S | 1.50 | 1.50 |" in lines
+    # what each algorithm spent, where it is known (envB's runs did not report it)
+    assert "| envA | steps: learning + evaluation (×10^6) | 1.00 + 0.05 | 0.98 + 0.31 |" in lines
+    assert not any(line.startswith("| envB | steps") for line in lines)
     assert "reference point: the origin" in markdown
     assert "negative entry are left out" in markdown
     ranks = {(r["env"], r["metric"], r["algo"]): r["rank"] for r in rows}
     assert ranks["envB", "S", "ra"] == 1.0
     assert ranks["average", "H", "pg-meta-morl"] == 1.5
+    spent = {(r["env"], r["metric"], r["algo"]): r["mean"] for r in rows if r["rank"] == ""}
+    assert spent["envA", "eval_steps", "pg-meta-morl"] == 0.31e6
 
 
 def test_presets_and_bad_options():
     paper = make_plan(preset="paper")
     assert len(paper.envs) == 7
-    assert paper.total_steps["mo-Humanoid-v2"] == 120_000_000
-    assert paper.total_steps["mo-Swimmer-v2"] == 12_000_000
+    assert paper.algos == ("ra", "moead", "meta-morl", "pg-meta-morl")
+    assert paper.settings("mo-Humanoid-v2", "ra", 0).run.total_steps == 120_000_000
+    assert paper.settings("mo-Swimmer-v2", "moead", 0).run.total_steps == 12_000_000
     assert len(paper.seeds) == 5
+    assert paper.figure_envs() == ("mo-Ant-v2", "mo-Humanoid-v2")
+    # explicit options win over the preset, for every run of the grid
+    small = make_plan(preset="paper", total_steps=10**6, ppo_overrides={"steps_per_task": 4096})
+    settings = small.settings("mo-Hopper-v3", "pg-meta-morl", 3)
+    assert (settings.run.total_steps, settings.run.seed) == (10**6, 3)
+    assert settings.ppo.steps_per_task == 4096
+    assert settings.algorithm.num_tasks == 15
     with pytest.raises(ValueError, match="--preset"):
         make_plan(preset="huge")
     with pytest.raises(ValueError, match="--algo: unknown algorithm 'dqn'"):
@@ -87,11 +99,14 @@ def test_a_two_by_two_grid_writes_table_and_figures_and_resumes(tmp_path):
     log = []
     markdown = run_bench(plan, tmp_path, log=log.append)
     assert sum(line.startswith("run:") for line in log) == 4
-    assert markdown.count("| mo-ToyPointMass") == 4  # 2 envs x (H, S)
+    assert markdown.count("| mo-ToyPointMass") == 6  # 2 envs x (steps, H, S)
     with (tmp_path / "table.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert {r["algo"] for r in rows} == {"ra", "moead"}
-    assert len([r for r in rows if r["env"] != "average"]) == 8
+    assert len([r for r in rows if r["env"] != "average"]) == 16  # 2 x 2 x (H, S, L, E)
+    for r in rows:
+        if r["metric"] == "learning_steps":
+            assert 0 < float(r["mean"]) <= 384  # the budget of learning steps holds
     for env in plan.envs:
         assert (tmp_path / f"fronts_{env}.png").read_bytes()[:4] == b"\x89PNG"
     # a second call skips the finished runs and rewrites the same table
@@ -104,7 +119,7 @@ def test_adaptation_figure(tmp_path):
     plan = make_plan(
         envs=["mo-ToyPointMass-v0"],
         algos=["pg-meta-morl"],
-        seeds=1,
+        seeds=2,
         total_steps=512,
         ppo_overrides=TINY_PPO,
         algorithm_configs={"pg-meta-morl": PGMetaMORLConfig(num_tasks=3, candidates=8)},
@@ -116,8 +131,16 @@ def test_adaptation_figure(tmp_path):
     import json
 
     curves = json.loads((tmp_path / "adaptation_mo-ToyPointMass-v0.json").read_text())
-    assert set(curves) == {"meta-policy", "random"}
-    assert all(len(v) == 3 for v in curves.values())  # before training + 2 iterations
+    assert curves["seeds"] == [0, 1]  # every seed of the grid
+    for init in ("meta-policy", "random"):
+        assert len(curves[init]["per_seed"]) == 2
+        assert all(len(v) == 3 for v in curves[init]["per_seed"])  # before + 2 iterations
+        per_seed = np.asarray(curves[init]["per_seed"])
+        np.testing.assert_allclose(curves[init]["mean"], per_seed.mean(axis=0))
+        np.testing.assert_allclose(curves[init]["std"], per_seed.std(axis=0))
+    table = (tmp_path / "adaptation_mo-ToyPointMass-v0.md").read_text()
+    assert "mean ± std over seeds 0, 1" in table
+    assert table.count("\n| ") == 4  # header + iterations 0, 1, 2
 
 
 def test_a_benchmark_folder_with_other_settings_is_refused(tmp_path):

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 
+import mo_metrics
 from pgmm.config import (
     MetaMORLConfig,
     MOEADConfig,
@@ -17,18 +19,14 @@ from pgmm.config import (
     RunConfig,
     config_from_mapping,
     config_to_dict,
+    default_num_tasks,
     field_docs,
     parse_field_text,
 )
 
 
-def test_defaults_follow_the_pgmorl_reference_setup():
+def test_num_envs_resolves_to_copies_that_hold_a_whole_episode():
     ppo = PPOConfig()
-    assert ppo.hidden_sizes == (64, 64)
-    assert (ppo.learning_rate, ppo.adam_eps, ppo.gamma, ppo.gae_lambda) == (3e-4, 1e-5, 0.995, 0.95)
-    assert (ppo.steps_per_task, ppo.update_epochs, ppo.num_minibatches) == (2048, 10, 32)
-    assert (ppo.clip_coef, ppo.max_grad_norm, ppo.entropy_coef) == (0.2, 0.5, 0.0)
-    assert (ppo.obs_clip, ppo.reward_clip) == (10.0, 10.0)
     assert ppo.num_envs is None  # resolved per environment:
     assert ppo.with_env_copies_for(500).num_envs == 4  # 4 copies of 512 steps
     assert ppo.with_env_copies_for(1000).num_envs == 2  # Humanoid: 2 copies of 1024 steps
@@ -36,6 +34,34 @@ def test_defaults_follow_the_pgmorl_reference_setup():
     assert ppo.with_env_copies_for(500).rollout_length == 512
     assert PPOConfig(steps_per_task=1024).with_env_copies_for(500).num_envs == 2
     assert PPOConfig(num_envs=8).with_env_copies_for(500).num_envs == 8  # explicit wins
+
+
+def test_default_num_tasks_is_pgmorls_and_gives_three_objectives_interior_preferences():
+    assert [default_num_tasks(m) for m in (1, 2, 3, 4)] == [1, 6, 15, 35]
+    for m in (2, 3, 4):
+        weights = mo_metrics.uniform_weights(m, default_num_tasks(m))
+        interior = np.all(weights > 0, axis=1)
+        assert interior.any() or m == 2
+    assert not np.all(mo_metrics.uniform_weights(3, 6) > 0, axis=1).any()  # why 6 is wrong
+
+
+@pytest.mark.parametrize(
+    ("cls", "fields"),
+    [
+        (RAConfig, ("num_tasks",)),
+        (MOEADConfig, ("num_tasks",)),
+        (MetaMORLConfig, ("num_tasks", "finetune_tasks")),
+        (PGMetaMORLConfig, ("num_tasks",)),
+        (PGMORLConfig, ("num_tasks",)),
+        (NSGA2Config, ("population_size",)),
+    ],
+)
+def test_every_algorithm_trains_15_tasks_on_three_objectives_unless_told(cls, fields):
+    for m, n in ((2, 6), (3, 15)):
+        resolved = cls().resolved(m)
+        assert all(getattr(resolved, name) == n for name in fields)
+    explicit = cls(**{fields[0]: 4}).resolved(3)
+    assert getattr(explicit, fields[0]) == 4
 
 
 @pytest.mark.parametrize(
@@ -66,12 +92,19 @@ def test_every_field_has_a_one_line_doc(cls):
         (PGMetaMORLConfig, {"eta": 2.0}, "eta"),
         (PGMetaMORLConfig, {"num_tasks": 0}, "num_tasks"),
         (PGMetaMORLConfig, {"augment_estimate": "x"}, "augment_estimate"),
-        (MOEADConfig, {"neighbourhood": 9}, "neighbourhood"),
+        (MOEADConfig, {"num_tasks": 6, "neighbourhood": 9}, "neighbourhood"),
+        (PGMetaMORLConfig, {"prediction_data": "some"}, "prediction_data"),
+        (RAConfig, {"num_tasks": 2.5}, "num_tasks"),
     ],
 )
 def test_bad_values_name_the_field(cls, kwargs, message):
     with pytest.raises(ValueError, match=message):
         cls(**kwargs)
+
+
+def test_a_resolved_n_is_validated_too():
+    with pytest.raises(ValueError, match="neighbourhood: expected at most num_tasks=6"):
+        MOEADConfig(neighbourhood=9).resolved(2)
 
 
 def test_parse_field_text():

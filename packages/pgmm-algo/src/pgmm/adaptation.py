@@ -4,6 +4,11 @@
 multi-objective PPO for a number of iterations, all K in one stacked network, and measures each
 copy's objective vector after every iteration. Starting from the meta-policy versus a randomly
 initialised policy (``initial_state=None``) is the paper's Fig. 5 comparison.
+
+The step size stays at the run's ``learning_rate`` for all iterations: the run's linear decay
+over a budget of 15 iterations would reach zero at the last one, which is not few-shot
+adaptation. :func:`adapt_run` uses the run's own PPO and evaluation settings (episodes per
+policy, Humanoid's contact forces).
 """
 
 from __future__ import annotations
@@ -59,6 +64,7 @@ def adapt(
     ppo: PPOConfig | None = None,
     seed: int = 0,
     eval_episodes: int = 1,
+    contact_forces: bool = True,
 ) -> AdaptationResult:
     """Adapt a policy (or, with ``initial_state=None``, a random one) to each preference.
 
@@ -73,10 +79,15 @@ def adapt(
         [K, m] preferences, non-negative, rows summing to 1.
     iterations
         PPO iterations per preference (the paper uses 15).
+    ppo
+        PPO settings (default: :class:`~pgmm.config.PPOConfig`); the step size is held at
+        ``ppo.learning_rate`` (no decay).
+    eval_episodes, contact_forces
+        As in :class:`~pgmm.config.RunConfig`: how F(π) is measured and what the env observes.
     """
     if iterations <= 0:
         raise ValueError(f"iterations: expected a positive number, got {iterations}")
-    ppo = PPOConfig() if ppo is None else ppo
+    ppo = dataclasses.replace(PPOConfig() if ppo is None else ppo, lr_decay=False)
     prefs = _check_preferences(preferences, env_dims(env_id).reward_dim)
     k = prefs.shape[0]
     run = RunConfig(
@@ -84,6 +95,7 @@ def adapt(
         total_steps=iterations * k * ppo.steps_per_task,
         seed=seed,
         eval_episodes=eval_episodes,
+        contact_forces=contact_forces,
     )
     bench = Workbench(run, ppo)
     try:
@@ -139,6 +151,7 @@ def adapt_run(
         ppo=settings.ppo,
         seed=seed,
         eval_episodes=settings.run.eval_episodes,
+        contact_forces=settings.run.contact_forces,
     )
 
 

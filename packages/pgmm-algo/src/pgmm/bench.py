@@ -14,9 +14,10 @@ Outputs:
   the average rank per metric, laid out like Table I of the paper.
 * ``fronts_<env>.png`` (Fig. 4): the non-dominated objective vectors of each algorithm (the union
   of its seeds' archives, filtered), one colour per algorithm.
-* with ``--adaptation``, ``adaptation_<env>.png`` (Fig. 5): hypervolume of the policies adapted
-  to 30 random new preferences over the adaptation iterations, starting from the PG-Meta-MORL
-  meta-policy (seed 0) versus from a random policy.
+* with ``--adaptation``, ``adaptation_<env>.png``, ``.md`` and ``.json`` (Fig. 5): hypervolume of
+  the policies adapted to 30 random new preferences over the adaptation iterations, starting
+  from each seed's PG-Meta-MORL meta-policy versus from a random policy; mean ± std over seeds.
+  The paper shows it for Ant and Humanoid (a preset's ``adaptation_envs``).
 
 As in PGMORL, H uses the origin as reference point and objective vectors with a negative entry
 are left out of the front H and S are computed on; the table's header says so.
@@ -38,10 +39,11 @@ from typing import Any
 import numpy as np
 
 import mo_metrics
-from pgmm.config import PPOConfig, RunConfig
+from pgmm import protocol
+from pgmm.config import config_to_dict
 from pgmm.envs import env_dims
 from pgmm.runs import RunFolder, atomic_write_text
-from pgmm.trainer import Settings, algorithm_spec
+from pgmm.trainer import Settings, algorithm_spec, settings_from_tables
 
 DONE_FILE = "done.json"
 
@@ -54,84 +56,45 @@ ALGORITHM_LABELS = {
     "pg-meta-morl": "PG-Meta-MORL",
 }
 
-# PGMORL's per-environment budgets (Xu et al., 2020, Appendix), used by `--preset paper`.
-PAPER_BUDGETS = {
-    "mo-HalfCheetah-v2": 30_000_000,
-    "mo-Hopper-v2": 48_000_000,
-    "mo-Swimmer-v2": 12_000_000,
-    "mo-Walker2d-v2": 30_000_000,
-    "mo-Ant-v2": 48_000_000,
-    "mo-Humanoid-v2": 120_000_000,
-    "mo-Hopper-v3": 120_000_000,
-}
-
-
-@dataclass(frozen=True)
-class Preset:
-    envs: tuple[str, ...]
-    algos: tuple[str, ...]
-    seeds: int
-    total_steps: dict[str, int]
-    ppo: dict[str, Any]
-    adaptation_preferences: int
-    adaptation_iterations: int
-    algorithm_configs: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
-
-
-PRESETS = {
-    "paper": Preset(
-        envs=tuple(PAPER_BUDGETS),
-        algos=("ra", "moead", "meta-morl", "pg-meta-morl"),
-        seeds=5,
-        total_steps=PAPER_BUDGETS,
-        ppo={},
-        adaptation_preferences=30,
-        adaptation_iterations=15,
-    ),
-    # Small enough for a 2-core machine in well under an hour (about 25 minutes here): one
-    # env, two seeds, 800k steps per run with the default PPO setting.
-    "quick": Preset(
-        envs=("mo-HalfCheetah-v2",),
-        algos=("ra", "moead", "meta-morl", "pg-meta-morl"),
-        seeds=2,
-        total_steps={"mo-HalfCheetah-v2": 800_000},
-        ppo={},
-        adaptation_preferences=30,
-        adaptation_iterations=5,
-        # PGMORL's and NSGA-II's schedules are in env steps per policy; shrink them with the
-        # budget (about 133k steps per policy) so that both get past their first stage.
-        algorithm_configs={
-            "pgmorl": {"warmup_steps": 24_576, "update_steps": 8192},
-            "nsga2": {"refine_steps": 8192},
-        },
-    ),
-}
-
 
 @dataclass(frozen=True)
 class BenchPlan:
-    """The grid of one benchmark."""
+    """The grid of one benchmark and how each of its runs is set up.
+
+    A run's settings are, from lowest to highest priority: the config defaults, the preset's
+    values for its (env, algorithm) (:meth:`pgmm.protocol.Preset.values`), the algorithm's entry
+    in ``algorithm_configs`` and the explicit ``overrides``.
+    """
 
     envs: tuple[str, ...]
     algos: tuple[str, ...]
     seeds: tuple[int, ...]
-    total_steps: dict[str, int]
-    ppo: PPOConfig
+    preset: str | None = None
+    overrides: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    """Config values by section (``run``, ``ppo``, ``algorithm``) set for every run."""
+    algorithm_configs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """Config object per algorithm name; an algorithm not listed runs with its defaults."""
+    adaptation_envs: tuple[str, ...] = ()
+    """Envs of Fig. 5 (``--adaptation``); empty: every env of the grid."""
     adaptation_preferences: int = 30
     adaptation_iterations: int = 15
-    algorithm_configs: dict[str, Any] = dataclasses.field(default_factory=dict)
-    """Config per algorithm name; an algorithm not listed runs with its defaults."""
 
     def run_dir(self, out: Path, env: str, algo: str, seed: int) -> Path:
         return out / "runs" / env / algo / f"s{seed}"
 
     def settings(self, env: str, algo: str, seed: int) -> Settings:
-        return Settings(
-            algo=algo,
-            run=RunConfig(env_id=env, total_steps=self.total_steps[env], seed=seed),
-            ppo=self.ppo,
-            algorithm=self.algorithm_configs.get(algo) or algorithm_spec(algo).config_class(),
-        )
+        """The resolved settings of one run of the grid."""
+        layers = []
+        if self.preset is not None:
+            layers.append(protocol.preset(self.preset).values(env, algo))
+        if algo in self.algorithm_configs:
+            layers.append({"algorithm": config_to_dict(self.algorithm_configs[algo])})
+        layers.append(self.overrides)
+        layers.append({"run": {"env_id": env, "seed": seed}})
+        return settings_from_tables(algo, protocol.merge_tables(*layers)).resolved()
+
+    def figure_envs(self) -> tuple[str, ...]:
+        return tuple(e for e in self.envs if e in self.adaptation_envs) or self.envs
 
 
 def make_plan(
@@ -142,16 +105,15 @@ def make_plan(
     seeds: int | None = None,
     total_steps: int | None = None,
     ppo_overrides: dict[str, Any] | None = None,
+    run_overrides: dict[str, Any] | None = None,
     algorithm_configs: dict[str, Any] | None = None,
     adaptation_preferences: int | None = None,
     adaptation_iterations: int | None = None,
 ) -> BenchPlan:
     """Resolve a preset and explicit options (which win) into a :class:`BenchPlan`."""
-    if preset is not None and preset not in PRESETS:
-        raise ValueError(f"--preset: expected one of {sorted(PRESETS)}, got {preset!r}")
-    base = PRESETS[preset] if preset else None
+    base = protocol.preset(preset) if preset is not None else None
     env_list = tuple(envs) if envs else (base.envs if base else ("mo-HalfCheetah-v2",))
-    algo_list = tuple(algos) if algos else (base.algos if base else PRESETS["paper"].algos)
+    algo_list = tuple(algos) if algos else (base.algos if base else protocol.TABLE_I_ALGOS)
     for algo in algo_list:
         algorithm_spec(algo)
     from pgmm.envs import check_env_id
@@ -161,34 +123,29 @@ def make_plan(
     n_seeds = seeds if seeds is not None else (base.seeds if base else 5)
     if n_seeds <= 0:
         raise ValueError(f"--seeds: expected a positive number, got {n_seeds}")
+    run = dict(run_overrides or {})
     if total_steps is not None:
         if total_steps <= 0:
             raise ValueError(f"--total-steps: expected a positive number, got {total_steps}")
-        budgets = {env: int(total_steps) for env in env_list}
-    elif base is not None:
-        budgets = {
-            env: base.total_steps.get(env, PAPER_BUDGETS.get(env, 1_000_000)) for env in env_list
-        }
-    else:
+        run["total_steps"] = int(total_steps)
+    elif base is None:
         raise ValueError("--total-steps: required without --preset")
-    configs = {}
-    if base is not None:
-        for name, values in base.algorithm_configs.items():
-            configs[name] = algorithm_spec(name).config_class(**values)
-    configs.update(algorithm_configs or {})
-    ppo_kwargs = dict(base.ppo) if base else {}
-    ppo_kwargs.update(ppo_overrides or {})
-    return BenchPlan(
+    plan = BenchPlan(
         envs=env_list,
         algos=algo_list,
         seeds=tuple(range(n_seeds)),
-        total_steps=budgets,
-        ppo=PPOConfig(**ppo_kwargs),
+        preset=preset,
+        overrides={"run": run, "ppo": dict(ppo_overrides or {})},
+        algorithm_configs=dict(algorithm_configs or {}),
+        adaptation_envs=base.adaptation_envs if base else (),
         adaptation_preferences=adaptation_preferences
         or (base.adaptation_preferences if base else 30),
         adaptation_iterations=adaptation_iterations or (base.adaptation_iterations if base else 15),
-        algorithm_configs=configs,
     )
+    for env in env_list:  # fail now, not hours into the grid
+        for algo in algo_list:
+            plan.settings(env, algo, 0)
+    return plan
 
 
 def _run_one(settings_record: dict[str, Any], folder: str) -> str:
@@ -278,18 +235,30 @@ class CellStats:
     runs: int
 
 
+# What done.json records, by the metric name the table uses.
+_SUMMARY_KEYS = {
+    "H": "hypervolume",
+    "S": "sparsity",
+    "learning_steps": "learning_steps",
+    "eval_steps": "eval_steps",
+}
+
+
 def collect_results(plan: BenchPlan, out: Path) -> dict[tuple[str, str, str], CellStats]:
-    """(env, algo, metric) → mean/std over the finished seeds; metric is 'H' or 'S'."""
+    """(env, algo, metric) → mean/std over the finished seeds.
+
+    metric is 'H', 'S', 'learning_steps' or 'eval_steps' (the interaction each run spent).
+    """
     stats: dict[tuple[str, str, str], CellStats] = {}
     for env in plan.envs:
         for algo in plan.algos:
-            values: dict[str, list[float]] = {"H": [], "S": []}
+            values: dict[str, list[float]] = {metric: [] for metric in _SUMMARY_KEYS}
             for seed in plan.seeds:
                 done = plan.run_dir(out, env, algo, seed) / DONE_FILE
                 if done.exists():
                     summary = json.loads(done.read_text())
-                    values["H"].append(float(summary["hypervolume"]))
-                    values["S"].append(float(summary["sparsity"]))
+                    for metric, key in _SUMMARY_KEYS.items():
+                        values[metric].append(float(summary[key]))
             for metric, vals in values.items():
                 if vals:
                     stats[env, algo, metric] = CellStats(
@@ -320,6 +289,7 @@ def build_table(
     rank_sums = {metric: [0.0] * len(plan.algos) for metric in ("H", "S")}
     rows_per_metric = {"H": 0, "S": 0}
     for env in plan.envs:
+        _steps_rows(plan, stats, env, lines, csv_rows)
         for metric in ("H", "S"):
             cells = [stats.get((env, a, metric)) for a in plan.algos]
             if any(c is None for c in cells):
@@ -370,6 +340,38 @@ def build_table(
                     }
                 )
     return "\n".join(lines) + "\n", csv_rows
+
+
+def _steps_rows(
+    plan: BenchPlan,
+    stats: dict[tuple[str, str, str], CellStats],
+    env: str,
+    lines: list[str],
+    csv_rows: list[dict[str, Any]],
+) -> None:
+    """The env's row of learning + evaluation steps per algorithm (mean over seeds), if known."""
+    learning = [stats.get((env, a, "learning_steps")) for a in plan.algos]
+    evaluation = [stats.get((env, a, "eval_steps")) for a in plan.algos]
+    if any(c is None for c in learning + evaluation):
+        return
+    cells = [
+        f"{lc.mean / 1e6:.2f} + {ec.mean / 1e6:.2f}"  # type: ignore[union-attr]
+        for lc, ec in zip(learning, evaluation, strict=True)
+    ]
+    lines.append(f"| {env} | steps: learning + evaluation (×10^6) | " + " | ".join(cells) + " |")
+    for metric, cells_of in (("learning_steps", learning), ("eval_steps", evaluation)):
+        for algo, c in zip(plan.algos, cells_of, strict=True):
+            csv_rows.append(
+                {
+                    "env": env,
+                    "metric": metric,
+                    "algo": algo,
+                    "mean": c.mean,  # type: ignore[union-attr]
+                    "std": c.std,  # type: ignore[union-attr]
+                    "runs": c.runs,  # type: ignore[union-attr]
+                    "rank": "",
+                }
+            )
 
 
 def _rank_text(rank: float) -> str:
@@ -459,36 +461,67 @@ def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
     return written
 
 
-def adaptation_curves(
-    plan: BenchPlan, out: Path, env: str, *, seed: int = 0
-) -> dict[str, list[float]]:
-    """Fig. 5 data: HV of the adapted policies per iteration, meta-policy vs random init."""
-    from pgmm.adaptation import adapt
+def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
+    """Fig. 5 data: HV of the adapted policies per iteration, meta-policy vs random init.
 
-    folder = plan.run_dir(out, env, "pg-meta-morl", seed)
-    if not (folder / DONE_FILE).exists():
+    For every seed with a finished pg-meta-morl run: ``adaptation_preferences`` random new
+    preferences (drawn from the seed), each adapted for ``adaptation_iterations`` PPO
+    iterations from that run's meta-policy and from a random policy, with the run's PPO and
+    evaluation settings (:func:`pgmm.adaptation.adapt_run`). Returns (and writes to
+    ``adaptation_<env>.json``) the per-seed curves and their mean and std over seeds.
+    """
+    from pgmm.adaptation import adapt_run
+
+    seeds = [
+        s for s in plan.seeds if (plan.run_dir(out, env, "pg-meta-morl", s) / DONE_FILE).exists()
+    ]
+    if not seeds:
         raise ValueError(
-            f"--adaptation: needs a finished pg-meta-morl run for {env} (seed {seed}) in {folder}"
+            f"--adaptation: needs a finished pg-meta-morl run for {env} in "
+            f"{plan.run_dir(out, env, 'pg-meta-morl', 0).parent}"
         )
-    run = RunFolder.open(folder)
-    meta = run.load_policies()["meta"]
-    settings = Settings.from_dict(run.config())
-    m = int(run.load_archive()["reward_dim"])
-    rng = np.random.default_rng(10_000 + seed)
-    preferences = mo_metrics.random_weights(m, plan.adaptation_preferences, rng=rng)
-    curves = {}
-    for init, state in (("meta-policy", meta), ("random", None)):
-        result = adapt(
-            env,
-            state,
-            preferences,
-            iterations=plan.adaptation_iterations,
-            ppo=settings.ppo,
-            seed=seed,
-        )
-        curves[init] = [_positive_hv(h) for h in result.history]
+    per_seed: dict[str, list[list[float]]] = {"meta-policy": [], "random": []}
+    for seed in seeds:
+        run = RunFolder.open(plan.run_dir(out, env, "pg-meta-morl", seed))
+        m = int(run.load_archive()["reward_dim"])
+        rng = np.random.default_rng(10_000 + seed)
+        preferences = mo_metrics.random_weights(m, plan.adaptation_preferences, rng=rng)
+        for label, init in (("meta-policy", "meta"), ("random", "random")):
+            result = adapt_run(
+                run, preferences, iterations=plan.adaptation_iterations, init=init, seed=seed
+            )
+            per_seed[label].append([_positive_hv(h) for h in result.history])
+    curves: dict[str, Any] = {"seeds": seeds}
+    for label, runs in per_seed.items():
+        values = np.asarray(runs, dtype=np.float64)
+        curves[label] = {
+            "per_seed": runs,
+            "mean": values.mean(axis=0).tolist(),
+            "std": values.std(axis=0).tolist(),
+        }
     atomic_write_text(out / f"adaptation_{env}.json", json.dumps(curves, indent=2) + "\n")
     return curves
+
+
+def adaptation_table(curves: dict[str, Any], env: str) -> str:
+    """Markdown: HV of the adapted policies per iteration, mean ± std over seeds, both inits."""
+    labels = [label for label in ("meta-policy", "random") if label in curves]
+    means = [v for label in labels for v in curves[label]["mean"]]
+    exp = _exponent(means)
+    lines = [
+        f"{env}: hypervolume of the policies adapted to new preferences (×10^{exp}), mean ± std "
+        f"over seeds {', '.join(map(str, curves['seeds']))}",
+        "",
+        "| iteration | " + " | ".join(f"from {label}" for label in labels) + " |",
+        "|---|" + "---|" * len(labels),
+    ]
+    for i in range(len(curves[labels[0]]["mean"])):
+        cells = [
+            f"{curves[label]['mean'][i] / 10**exp:.2f} ± {curves[label]['std'][i] / 10**exp:.2f}"
+            for label in labels
+        ]
+        lines.append(f"| {i} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _positive_hv(points: np.ndarray) -> float:
@@ -496,18 +529,23 @@ def _positive_hv(points: np.ndarray) -> float:
     return float(mo_metrics.hypervolume(kept, np.zeros(points.shape[1]))) if len(kept) else 0.0
 
 
-def plot_adaptation(curves: dict[str, list[float]], path: Path, env: str) -> Path:
+def plot_adaptation(curves: dict[str, Any], path: Path, env: str) -> Path:
+    """Fig. 5: mean HV over seeds per adaptation iteration, a band of ± one std."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for label, values in curves.items():
-        ax.plot(range(len(values)), values, marker="o", ms=3, label=f"init: {label}")
+    for label in ("meta-policy", "random"):
+        mean = np.asarray(curves[label]["mean"])
+        std = np.asarray(curves[label]["std"])
+        steps = np.arange(len(mean))
+        ax.plot(steps, mean, marker="o", ms=3, label=f"init: {label}")
+        ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
     ax.set_xlabel("adaptation iteration")
     ax.set_ylabel("hypervolume of the adapted policies")
-    ax.set_title(f"{env}: adapting to new preferences")
+    ax.set_title(f"{env}: adapting to new preferences ({len(curves['seeds'])} seeds)")
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -521,20 +559,17 @@ def run_bench(
     """Run the grid, then write the table, the front plots and (optionally) Fig. 5."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(
-        out / "plan.json",
-        json.dumps(
-            {**dataclasses.asdict(plan), "ppo": dataclasses.asdict(plan.ppo)},
-            indent=2,
-            default=list,
-        )
-        + "\n",
-    )
+    record = dataclasses.asdict(plan)
+    record["algorithm_configs"] = {
+        name: config_to_dict(config) for name, config in plan.algorithm_configs.items()
+    }
+    atomic_write_text(out / "plan.json", json.dumps(record, indent=2, default=list) + "\n")
     run_grid(plan, out, jobs=jobs, log=log)
     markdown = write_table(plan, out)
     plot_fronts(plan, out)
     if adaptation:
-        for env in plan.envs:
+        for env in plan.figure_envs():
             curves = adaptation_curves(plan, out, env)
             plot_adaptation(curves, out / f"adaptation_{env}.png", env)
+            atomic_write_text(out / f"adaptation_{env}.md", adaptation_table(curves, env))
     return markdown

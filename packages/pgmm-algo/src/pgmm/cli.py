@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 import time
 import tomllib
@@ -22,10 +23,10 @@ import numpy as np
 from pgmm.config import (
     PPOConfig,
     RunConfig,
-    config_from_mapping,
     config_to_dict,
     parse_field_text,
 )
+from pgmm.protocol import PRESETS, merge_tables, preset
 from pgmm.runs import RunFolder, RunFolderError
 from pgmm.trainer import (
     Settings,
@@ -33,9 +34,10 @@ from pgmm.trainer import (
     algorithm_spec,
     front_table,
     replace_total_steps,
+    settings_from_tables,
     train,
 )
-from pgmm.workbench import TrainingDivergedError
+from pgmm.workbench import TrainingDivergedError, env_kwargs
 
 # `--env` is what users type; the config field is `env_id`.
 _ALIASES = {"env_id": ("--env", "--env-id")}
@@ -94,6 +96,17 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
         "--quiet", action="store_true", help="one log line per iteration, no progress bar"
     )
     p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard scalars")
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="the settings of a named protocol for --env (e.g. paper: PGMORL's per-environment "
+        "settings and budget); --config and the options below win over it",
+    )
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the resolved configuration as JSON (as config.json records it) and exit",
+    )
     for section, cls in (
         ("run", RunConfig),
         ("ppo", PPOConfig),
@@ -132,7 +145,13 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
         "bench",
         help="rerun the paper's comparison grid: Table I, Fig. 4 fronts, Fig. 5 adaptation",
     )
-    p.add_argument("--preset", choices=("paper", "quick"), help="a named grid (options below win)")
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="a named grid: "
+        + "; ".join(f"{name}: {p.description}" for name, p in sorted(PRESETS.items()))
+        + " (options below win)",
+    )
     p.add_argument("--envs", help="comma-separated environment ids")
     p.add_argument("--algos", help=f"comma-separated algorithms ({', '.join(algorithm_names())})")
     p.add_argument("--seeds", type=int, help="seeds per (env, algo): 0..N-1")
@@ -140,6 +159,12 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument("--steps-per-task", help="PPO rollout steps per policy per iteration")
     p.add_argument("--out", type=Path, required=True, help="benchmark folder (resumable)")
     p.add_argument("--jobs", type=int, default=1, help="runs in parallel (default: 1)")
+    p.add_argument(
+        "--budget-includes-evaluation",
+        action="store_true",
+        default=None,
+        help="every run stops when its learning plus evaluation steps reach its budget",
+    )
     p.add_argument(
         "--adaptation", action="store_true", help="also make Fig. 5 (adaptation_<env>.png)"
     )
@@ -176,25 +201,26 @@ def _add_config_options(group: Any, cls: type, section: str) -> None:
 
 
 def _settings_from_args(args: argparse.Namespace) -> Settings:
+    """Defaults < the preset (for the chosen env) < the --config file < command-line options."""
     algo = args.algo or "pg-meta-morl"
     spec = algorithm_spec(algo)
-    tables: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
+    toml: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
     if args.config is not None:
-        tables = _read_toml(args.config, tables)
+        toml = _read_toml(args.config, toml)
     classes = {"run": RunConfig, "ppo": PPOConfig, "algorithm": spec.config_class}
+    given: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
     for key, value in vars(args).items():
         if "." in key:
             section, name = key.split(".", 1)
             if isinstance(value, bool):
-                tables[section][name] = value
+                given[section][name] = value
             else:
-                tables[section][name] = parse_field_text(classes[section], name, value)
-    return Settings(
-        algo=algo,
-        run=config_from_mapping(RunConfig, tables["run"], where="[run]"),
-        ppo=config_from_mapping(PPOConfig, tables["ppo"], where="[ppo]"),
-        algorithm=config_from_mapping(spec.config_class, tables["algorithm"], where="[algorithm]"),
-    )
+                given[section][name] = parse_field_text(classes[section], name, value)
+    layers = [toml, given]
+    if args.preset is not None:
+        env_id = given["run"].get("env_id") or toml["run"].get("env_id") or RunConfig().env_id
+        layers.insert(0, preset(args.preset).values(str(env_id), algo))
+    return settings_from_tables(algo, merge_tables(*layers))
 
 
 def _read_toml(path: Path, tables: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -224,9 +250,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
             for key in vars(args)
             if "." in key and key != "run.total_steps"
         )
-        if changed or args.config is not None or args.algo is not None:
+        if changed or args.config is not None or args.algo is not None or args.preset:
             given = changed + (["--config"] if args.config is not None else [])
             given += ["--algo"] if args.algo is not None else []
+            given += ["--preset"] if args.preset is not None else []
             raise CLIError(
                 f"--resume: a run continues with the settings it was created with; only "
                 f"--total-steps may change (got {', '.join(given)})"
@@ -234,9 +261,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
         if hasattr(args, "run.total_steps"):
             steps = parse_field_text(RunConfig, "total_steps", getattr(args, "run.total_steps"))
             settings = replace_total_steps(settings, steps)
+        if args.dry_run:
+            print(json.dumps({"config": settings.resolved().to_dict()}, indent=2, sort_keys=True))
+            return 0
         out = args.resume
     else:
         settings = _settings_from_args(args)
+        if args.dry_run:
+            _check_env(settings.run.env_id)
+            resolved = settings.resolved()
+            env_kwargs(resolved.run)  # refuses options the env does not have
+            print(json.dumps({"config": resolved.to_dict()}, indent=2, sort_keys=True))
+            return 0
         out = args.out or Path("runs") / (
             f"{settings.run.env_id}-s{settings.run.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         )
@@ -378,6 +414,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     ppo = {}
     if args.steps_per_task is not None:
         ppo["steps_per_task"] = parse_field_text(PPOConfig, "steps_per_task", args.steps_per_task)
+    run = {}
+    if args.budget_includes_evaluation:
+        run["budget_includes_evaluation"] = True
     plan = make_plan(
         preset=args.preset,
         envs=_split(args.envs),
@@ -385,6 +424,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         seeds=args.seeds,
         total_steps=total,
         ppo_overrides=ppo,
+        run_overrides=run,
     )
     markdown = run_bench(plan, args.out, jobs=args.jobs, adaptation=args.adaptation)
     print(markdown)

@@ -138,6 +138,30 @@ def _check_positive(obj: Any, *names: str) -> None:
             raise ValueError(f"{name}: expected a positive value, got {value!r}")
 
 
+def default_num_tasks(reward_dim: int) -> int:
+    """PGMORL's n: the preferences of the lattice of step 1/d on the simplex.
+
+    PGMORL runs 6 tasks for two objectives (``--delta-weight 0.2``) and 15 for three (0.25,
+    ``scripts/hopper-v3.py``): the smallest lattice on which three objectives get interior
+    preferences (with 6, every preference of three objectives lies on an edge). For m >= 4,
+    the lattice of step 1/m, the coarsest with an interior point.
+    """
+    if reward_dim <= 0:
+        raise ValueError(f"reward_dim: expected a positive integer, got {reward_dim}")
+    divisions = {1: 0, 2: 5, 3: 4}.get(reward_dim, reward_dim)
+    return math.comb(divisions + reward_dim - 1, reward_dim - 1)
+
+
+_TASKS_DOC = "(None: PGMORL's 6 for two objectives, 15 for three)"
+
+
+def _resolve_tasks(config: T, reward_dim: int, *names: str) -> T:
+    """``config`` with each ``None`` field of ``names`` set to :func:`default_num_tasks`."""
+    n = default_num_tasks(reward_dim)
+    values = {name: n for name in names if getattr(config, name) is None}
+    return dataclasses.replace(config, **values) if values else config  # type: ignore[type-var]
+
+
 def field_docs(cls: type) -> dict[str, str]:
     """Map each field of a config dataclass to its one-line doc."""
     return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls)}
@@ -152,7 +176,17 @@ class RunConfig:
     )
     total_steps: int = field(
         default=400_000,
-        metadata=_doc("env-step budget for learning (evaluation steps are counted separately)"),
+        metadata=_doc(
+            "env-step budget: learning steps, plus evaluation steps with "
+            "budget_includes_evaluation (both are always counted and reported)"
+        ),
+    )
+    budget_includes_evaluation: bool = field(
+        default=False,
+        metadata=_doc(
+            "stop when learning plus evaluation steps would pass total_steps (the same total "
+            "interaction for every algorithm, whatever its evaluation needs)"
+        ),
     )
     seed: int = field(default=0, metadata=_doc("seed of every random stream (same seed, same run)"))
     eval_episodes: int = field(
@@ -169,6 +203,13 @@ class RunConfig:
     )
     ref_point: tuple[float, ...] | None = field(
         default=None, metadata=_doc("hypervolume reference point (default: the origin)")
+    )
+    contact_forces: bool = field(
+        default=True,
+        metadata=_doc(
+            "mo-Humanoid-v2: observe the real cfrc_ext contact forces (false: zeros, as under "
+            "PGMORL's MuJoCo 2.0; --preset paper)"
+        ),
     )
     positive_front_only: bool = field(
         default=True,
@@ -190,8 +231,8 @@ class RunConfig:
 class PGMetaMORLConfig:
     """PG-Meta-MORL (Algorithms 2-4 of the paper) on top of the PPO core."""
 
-    num_tasks: int = field(
-        default=6, metadata=_doc("n: preferences (tasks) adapted to per iteration")
+    num_tasks: int | None = field(
+        default=None, metadata=_doc(f"n: preferences (tasks) adapted to per iteration {_TASKS_DOC}")
     )
     adaptation_updates: int = field(
         default=1,
@@ -228,11 +269,20 @@ class PGMetaMORLConfig:
         default=3,
         metadata=_doc("iterations of R the improvement model is fitted on (recent ones)"),
     )
+    prediction_data: str = field(
+        default="all",
+        metadata=_doc(
+            "tuples of R the model Δ is fitted on: 'all' (adaptations from θ and Algorithm 3's "
+            "steps from θ_i, as Algorithms 2-3 store them) or 'adaptation' (only (ω_i, F(π_θ), "
+            "F(π_θi)), the improvement task selection predicts)"
+        ),
+    )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "num_tasks", "adaptation_updates", "augment_epochs")
+        _check_positive(self, "adaptation_updates", "augment_epochs")
         _check_positive(self, "meta_updates", "candidates", "prediction_window")
-        if self.num_tasks > 2 * self.candidates:
+        _check_optional_positive_int(self, "num_tasks")
+        if self.num_tasks is not None and self.num_tasks > 2 * self.candidates:
             raise ValueError(
                 f"num_tasks: expected at most 2 x candidates = {2 * self.candidates} "
                 f"(Algorithm 4 picks distinct candidates), got {self.num_tasks}"
@@ -248,6 +298,14 @@ class PGMetaMORLConfig:
                 "augment_estimate: expected 'surrogate' or 'evaluate', "
                 f"got {self.augment_estimate!r}"
             )
+        if self.prediction_data not in ("all", "adaptation"):
+            raise ValueError(
+                f"prediction_data: expected 'all' or 'adaptation', got {self.prediction_data!r}"
+            )
+
+    def resolved(self, reward_dim: int) -> PGMetaMORLConfig:
+        """This config with ``num_tasks`` set for ``reward_dim`` objectives if it is None."""
+        return _resolve_tasks(self, reward_dim, "num_tasks")
 
 
 @dataclass(frozen=True)
@@ -337,9 +395,10 @@ class PGMORLConfig:
     def resolved(self, reward_dim: int) -> PGMORLConfig:
         """This config with every ``None`` replaced by PGMORL's value for ``reward_dim``."""
         two = reward_dim == 2
+        n = default_num_tasks(reward_dim)
         return dataclasses.replace(
             self,
-            num_tasks=self.num_tasks if self.num_tasks is not None else (6 if two else 15),
+            num_tasks=self.num_tasks if self.num_tasks is not None else n,
             num_buffers=self.num_buffers if self.num_buffers is not None else (100 if two else 20),
             eta=self.eta if self.eta is not None else (1.0 if two else 1e6),
         )
@@ -351,12 +410,18 @@ def _check_positive_int(obj: Any, name: str) -> None:
         raise ValueError(f"{name}: expected a positive integer, got {value!r}")
 
 
+def _check_optional_positive_int(obj: Any, name: str) -> None:
+    if getattr(obj, name) is not None:
+        _check_positive_int(obj, name)
+
+
 @dataclass(frozen=True)
 class NSGA2Config:
     """NSGA-II over PPO policies: PPO refinement on a mutated preference, then Pareto survival."""
 
-    population_size: int = field(
-        default=6, metadata=_doc("N: policies in the population, one offspring each per generation")
+    population_size: int | None = field(
+        default=None,
+        metadata=_doc(f"N: policies in the population, one offspring each {_TASKS_DOC}"),
     )
     refine_steps: int = field(
         default=40_960,
@@ -368,14 +433,16 @@ class NSGA2Config:
     )
 
     def __post_init__(self) -> None:
-        for name in ("population_size", "refine_steps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise ValueError(f"{name}: expected a positive integer, got {value!r}")
+        _check_positive_int(self, "refine_steps")
+        _check_optional_positive_int(self, "population_size")
         if not (math.isfinite(self.mutation_scale) and self.mutation_scale >= 0):
             raise ValueError(
                 f"mutation_scale: expected a finite value >= 0, got {self.mutation_scale}"
             )
+
+    def resolved(self, reward_dim: int) -> NSGA2Config:
+        """This config with ``population_size`` set for ``reward_dim`` objectives if None."""
+        return _resolve_tasks(self, reward_dim, "population_size")
 
 
 # --- turning text (CLI options, TOML values) into typed config fields -------------------------
@@ -503,17 +570,25 @@ def config_to_dict(config: Any) -> dict[str, Any]:
 class RAConfig:
     """Radial Algorithm: n fixed, evenly spread preferences, one PPO policy each."""
 
-    num_tasks: int = field(default=6, metadata=_doc("n: fixed preferences, one policy each"))
+    num_tasks: int | None = field(
+        default=None, metadata=_doc(f"n: fixed preferences, one policy each {_TASKS_DOC}")
+    )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "num_tasks")
+        _check_optional_positive_int(self, "num_tasks")
+
+    def resolved(self, reward_dim: int) -> RAConfig:
+        """This config with ``num_tasks`` set for ``reward_dim`` objectives if it is None."""
+        return _resolve_tasks(self, reward_dim, "num_tasks")
 
 
 @dataclass(frozen=True)
 class MOEADConfig:
     """MOEA/D over PPO policies: a sub-problem per evenly spread weight, sharing with neighbours."""
 
-    num_tasks: int = field(default=6, metadata=_doc("n: sub-problems (weights), one policy each"))
+    num_tasks: int | None = field(
+        default=None, metadata=_doc(f"n: sub-problems (weights), one policy each {_TASKS_DOC}")
+    )
     neighbourhood: int = field(
         default=3, metadata=_doc("T: nearest weights (including its own) a sub-problem looks at")
     )
@@ -526,8 +601,9 @@ class MOEADConfig:
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "num_tasks", "neighbourhood", "share_interval")
-        if self.neighbourhood > self.num_tasks:
+        _check_positive(self, "neighbourhood", "share_interval")
+        _check_optional_positive_int(self, "num_tasks")
+        if self.num_tasks is not None and self.neighbourhood > self.num_tasks:
             raise ValueError(
                 f"neighbourhood: expected at most num_tasks={self.num_tasks}, "
                 f"got {self.neighbourhood}"
@@ -538,12 +614,18 @@ class MOEADConfig:
                 f"got {self.scalarisation!r}"
             )
 
+    def resolved(self, reward_dim: int) -> MOEADConfig:
+        """This config with ``num_tasks`` set for ``reward_dim`` objectives if it is None."""
+        return _resolve_tasks(self, reward_dim, "num_tasks")
+
 
 @dataclass(frozen=True)
 class MetaMORLConfig:
     """Meta-MORL (Chen et al., 2019; Algorithm 1): random tasks, then fine-tuning."""
 
-    num_tasks: int = field(default=6, metadata=_doc("n: random preferences per meta iteration"))
+    num_tasks: int | None = field(
+        default=None, metadata=_doc(f"n: random preferences per meta iteration {_TASKS_DOC}")
+    )
     adaptation_updates: int = field(
         default=1, metadata=_doc("PPO updates on D from θ per task (Algorithm 1 line 6)")
     )
@@ -553,13 +635,20 @@ class MetaMORLConfig:
     finetune_fraction: float = field(
         default=0.2, metadata=_doc("share of the step budget spent in the fine-tuning phase")
     )
-    finetune_tasks: int = field(
-        default=6, metadata=_doc("evenly spread preferences fine-tuned from the meta-policy")
+    finetune_tasks: int | None = field(
+        default=None,
+        metadata=_doc(f"evenly spread preferences fine-tuned from the meta-policy {_TASKS_DOC}"),
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "num_tasks", "adaptation_updates", "meta_updates", "finetune_tasks")
+        _check_positive(self, "adaptation_updates", "meta_updates")
+        _check_optional_positive_int(self, "num_tasks")
+        _check_optional_positive_int(self, "finetune_tasks")
         if not 0.0 <= self.finetune_fraction < 1.0:
             raise ValueError(
                 f"finetune_fraction: expected a value in [0, 1), got {self.finetune_fraction}"
             )
+
+    def resolved(self, reward_dim: int) -> MetaMORLConfig:
+        """This config with ``num_tasks`` and ``finetune_tasks`` set for ``reward_dim`` if None."""
+        return _resolve_tasks(self, reward_dim, "num_tasks", "finetune_tasks")

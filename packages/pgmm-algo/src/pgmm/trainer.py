@@ -11,9 +11,10 @@ folder, so a killed run resumes from its last finished iteration and ends as an 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, TextIO
@@ -103,6 +104,23 @@ class Settings:
             "algorithm": config_to_dict(self.algorithm),
         }
 
+    def resolved(self) -> Settings:
+        """These settings with every ``None`` that depends on the environment filled in.
+
+        n (``num_tasks`` and its kin) becomes PGMORL's for the env's number of objectives and
+        ``num_envs`` the env copies for its episode length, so a run folder's ``config.json``
+        (and ``pgmm train --dry-run``) shows the values the run really uses.
+        """
+        from pgmm.envs import env_dims
+
+        dims = env_dims(self.run.env_id)
+        algorithm = self.algorithm
+        if hasattr(algorithm, "resolved"):
+            algorithm = algorithm.resolved(dims.reward_dim)
+        return dataclasses.replace(
+            self, ppo=self.ppo.with_env_copies_for(dims.max_episode_steps), algorithm=algorithm
+        )
+
     @classmethod
     def from_dict(cls, record: dict[str, Any]) -> Settings:
         try:
@@ -118,6 +136,22 @@ class Settings:
             )
         except KeyError as exc:
             raise RunFolderError(f"config: missing section {exc}") from None
+
+
+def settings_from_tables(algo: str, tables: Mapping[str, Mapping[str, Any]]) -> Settings:
+    """Settings of ``algo`` from config values by section (``run``, ``ppo``, ``algorithm``).
+
+    Values may be typed or text (TOML, the command line); unknown keys are refused.
+    """
+    spec = algorithm_spec(algo)
+    return Settings(
+        algo=algo,
+        run=config_from_mapping(RunConfig, tables.get("run", {}), where="[run]"),
+        ppo=config_from_mapping(PPOConfig, tables.get("ppo", {}), where="[ppo]"),
+        algorithm=config_from_mapping(
+            spec.config_class, tables.get("algorithm", {}), where="[algorithm]"
+        ),
+    )
 
 
 @dataclass
@@ -166,6 +200,7 @@ def train(
     if progress not in ("bar", "log", "none"):
         raise ValueError(f"progress: expected 'bar', 'log' or 'none', got {progress!r}")
     stream = sys.stderr if stream is None else stream
+    settings = settings.resolved()
     # Build (and so validate) everything before the run folder is created.
     bench, algorithm = build(settings)
     total = settings.run.total_steps
@@ -228,15 +263,23 @@ def _run_iterations(
 ) -> None:
     """Iterate while the next iteration fits in the budget, saving the run after each one."""
     writer = _tensorboard_writer(folder) if tensorboard else None
-    bar = _progress_bar(total, bench.counters.learning_steps, stream) if progress == "bar" else None
+    bar = _progress_bar(total, _budget_used(bench), stream) if progress == "bar" else None
     started = time.perf_counter() - (metrics[-1]["wall_seconds"] if metrics else 0.0)
+    eval_per_iteration = _largest_eval_increment(metrics)
     done = 0
     try:
-        while bench.counters.learning_steps + algorithm.iteration_cost() <= total:
+        while (
+            _budget_used(bench)
+            + algorithm.iteration_cost()
+            + _eval_estimate(bench, eval_per_iteration)
+            <= total
+        ):
             if max_iterations is not None and done >= max_iterations:
                 break
-            before = bench.counters.learning_steps
+            before = _budget_used(bench)
+            eval_before = bench.counters.eval_steps
             algorithm.iterate()
+            eval_per_iteration = max(eval_per_iteration, bench.counters.eval_steps - eval_before)
             done += 1
             row = _metrics_row(bench, algorithm, time.perf_counter() - started)
             metrics.append(row)
@@ -247,7 +290,7 @@ def _run_iterations(
                     writer.add_scalar(key, value, int(row["learning_steps"]))
             if bar is not None:
                 bar.set_postfix(hv=f"{row['hypervolume']:.4g}", archive=int(row["archive_size"]))
-                bar.update(bench.counters.learning_steps - before)
+                bar.update(_budget_used(bench) - before)
             elif progress == "log":
                 print(_log_line(row, total), file=stream, flush=True)
     finally:
@@ -255,6 +298,26 @@ def _run_iterations(
             bar.close()
         if writer is not None:
             writer.close()
+
+
+def _budget_used(bench: Workbench) -> int:
+    """Steps that count toward ``total_steps``: learning steps, plus evaluation if it counts."""
+    used = bench.counters.learning_steps
+    return used + bench.counters.eval_steps if bench.run.budget_includes_evaluation else used
+
+
+def _eval_estimate(bench: Workbench, eval_per_iteration: int) -> int:
+    """Evaluation steps the next iteration is expected to add to the budget (0 if they don't).
+
+    Episodes end early when a robot falls, so the next iteration's evaluation is only known
+    after it; the estimate is the largest evaluation any iteration of the run has used.
+    """
+    return eval_per_iteration if bench.run.budget_includes_evaluation else 0
+
+
+def _largest_eval_increment(metrics: Sequence[dict[str, float]]) -> int:
+    steps = [0.0] + [row["eval_steps"] for row in metrics]
+    return int(max((b - a for a, b in itertools.pairwise(steps)), default=0))
 
 
 def _metrics_row(bench: Workbench, algorithm: Algorithm, wall: float) -> dict[str, float]:
@@ -309,8 +372,9 @@ def _progress_bar(total: int, initial: int, stream: TextIO) -> Any:
 
 def _log_line(row: dict[str, float], total: int) -> str:
     return (
-        f"iteration {int(row['iteration'])}: {int(row['learning_steps'])}/{total} steps "
-        f"({row['steps_per_second']:.0f}/s), eval steps {int(row['eval_steps'])}, "
+        f"iteration {int(row['iteration'])}: {int(row['learning_steps'])} learning + "
+        f"{int(row['eval_steps'])} evaluation steps (budget {total}; "
+        f"{row['steps_per_second']:.0f} learning steps/s), "
         f"HV {row['hypervolume']:.6g}, S {row['sparsity']:.6g}, archive {int(row['archive_size'])}"
     )
 

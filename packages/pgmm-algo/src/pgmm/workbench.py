@@ -10,14 +10,17 @@ Determinism across resume: every rollout starts from freshly reset environments 
 cost is that an episode never spans two rollouts, so a copy only ever learns from the first
 ``steps_per_task / num_envs`` steps of an episode. That is why ``num_envs`` defaults to the
 largest number of copies (up to 4) that still gives each copy a whole episode
-(:meth:`~pgmm.config.PPOConfig.with_env_copies_for`): with PGMORL's 2048 steps per task, 4 copies
-of 512 steps for the 500-step episodes of six environments, 2 copies of 1024 steps for
-Humanoid's 1000-step episodes.
+(:meth:`~pgmm.config.PPOConfig.with_env_copies_for`): with pgmm's default of 2048 steps per task, 4
+copies of 512 steps for the 500-step episodes of six environments, 2 copies of 1024 steps for
+Humanoid's 1000-step episodes. PGMORL's own setting (``--preset paper``, :mod:`pgmm.protocol`)
+is 4 copies of 2048 steps (8 for Humanoid): several whole episodes per copy.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import inspect
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -89,6 +92,10 @@ class Workbench:
         self.torch_generator = torch.Generator().manual_seed(_seed_for(run.seed, 1))
         self._collectors: dict[int, RolloutCollector] = {}
         self._eval_envs: dict[int, gymnasium.vector.VectorEnv] = {}
+        self.env_kwargs = env_kwargs(run)
+        self.lr_schedule = (0, run.total_steps)
+        """Learning steps over which the step size decays: ``(start, end)``; an algorithm
+        with phases (Meta-MORL) gives each phase its own schedule."""
 
     # --- policies -------------------------------------------------------------------------------
     def new_policy(self, num_policies: int) -> StackedPolicy:
@@ -105,8 +112,9 @@ class Workbench:
         return make_optimizer(policy, self.ppo)
 
     def learning_rate(self) -> float:
-        """Linearly decayed step size, by the fraction of the learning budget used."""
-        return linear_lr(self.ppo, self.counters.learning_steps, self.run.total_steps)
+        """Linearly decayed step size, by the fraction of :attr:`lr_schedule` used."""
+        start, end = self.lr_schedule
+        return linear_lr(self.ppo, max(0, self.counters.learning_steps - start), end - start)
 
     # --- interaction ----------------------------------------------------------------------------
     def _make_vector_env(self, num_envs: int) -> gymnasium.vector.VectorEnv:
@@ -115,6 +123,7 @@ class Workbench:
             num_envs=num_envs,
             vectorization_mode="vector_entry_point",
             autoreset_mode=AutoresetMode.SAME_STEP,
+            **self.env_kwargs,
         )
 
     def collect(self, policy: StackedPolicy, *, where: str) -> Rollout:
@@ -273,6 +282,33 @@ class Workbench:
             env.close()
         self._collectors.clear()
         self._eval_envs.clear()
+
+
+def env_kwargs(run: RunConfig) -> dict[str, Any]:
+    """Constructor options of ``run.env_id`` that the run config sets (checked against the env).
+
+    Only ``contact_forces`` so far: ``False`` zeroes Humanoid's cfrc_ext observation entries as
+    PGMORL's MuJoCo 2.0 did; an env without contact forces in its observation refuses it.
+    """
+    if run.contact_forces:
+        return {}
+    spec = gymnasium.registry[run.env_id]
+    robot = _env_class(spec.entry_point)
+    if robot is None or "contact_forces" not in inspect.signature(robot).parameters:
+        raise ValueError(
+            f"contact_forces: {run.env_id} has no contact forces in its observation (only "
+            "mo-Humanoid-v2 does); expected true, got false"
+        )
+    return {"contact_forces": False}
+
+
+def _env_class(entry_point: Any) -> Any:
+    if callable(entry_point):
+        return entry_point
+    if isinstance(entry_point, str) and ":" in entry_point:
+        module, name = entry_point.split(":", 1)
+        return getattr(importlib.import_module(module), name, None)
+    return None
 
 
 def _bit_generator_state(rng: np.random.Generator) -> dict[str, Any]:

@@ -9,6 +9,11 @@ Fine-tuning phase (line 11): the last ``finetune_fraction`` of the step budget t
 ``finetune_tasks`` copies of the meta-policy, one per evenly spread preference, with plain PPO.
 As the paper does for its comparison, the Pareto archive is maintained during the whole run: the
 adapted policies of the meta phase and the fine-tuned ones are all offered to it.
+
+Each phase has its own step-size schedule: the meta phase decays it over the meta budget, and
+fine-tuning starts again from ``learning_rate`` and decays it over the rest. With one schedule
+over the whole budget, fine-tuning would run at most at 0.2 × the initial step size (the share
+of ``finetune_fraction``), handicapping this baseline against the others.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ class MetaMORL:
 
     def __init__(self, bench: Workbench, config: MetaMORLConfig) -> None:
         self.bench = bench
+        config = config.resolved(bench.reward_dim)
         self.config = config
         self.meta = bench.new_policy(1)
         self.meta_optimizer = bench.new_optimizer(self.meta)
@@ -47,6 +53,8 @@ class MetaMORL:
         self.finetune: StackedPolicy | None = None
         self.finetune_optimizer: torch.optim.Optimizer | None = None
         meta_budget = (1.0 - config.finetune_fraction) * bench.run.total_steps
+        self.finetune_start: int | None = None  # learning steps when fine-tuning began
+        bench.lr_schedule = (0, max(1, int(meta_budget)))
         if self._meta_cost() > meta_budget:
             raise ValueError(
                 f"--total-steps: the meta phase of meta-morl ({1 - config.finetune_fraction:.0%} "
@@ -97,6 +105,8 @@ class MetaMORL:
             if self.finetune is None:
                 self.finetune = self.meta.replicate(self.config.finetune_tasks)
                 self.finetune_optimizer = bench.new_optimizer(self.finetune)
+                self.finetune_start = bench.counters.learning_steps
+                bench.lr_schedule = (self.finetune_start, bench.run.total_steps)
             assert self.finetune_optimizer is not None
             train_and_archive(
                 bench,
@@ -119,6 +129,7 @@ class MetaMORL:
             "meta_optimizer": self.meta_optimizer.state_dict(),
             "archive": archive_state(self.archive),
             "finetune": None,
+            "finetune_start": self.finetune_start,
         }
         if self.finetune is not None and self.finetune_optimizer is not None:
             state["finetune"] = {
@@ -132,6 +143,9 @@ class MetaMORL:
         self.meta.load_state_dict(state["meta"])
         self.meta_optimizer.load_state_dict(state["meta_optimizer"])
         self.archive = restore_archive(**state["archive"])
+        self.finetune_start = state.get("finetune_start")
+        if self.finetune_start is not None:
+            self.bench.lr_schedule = (self.finetune_start, self.bench.run.total_steps)
         if state["finetune"] is not None:
             self.finetune = self.meta.replicate(self.config.finetune_tasks)
             self.finetune.load_state_dict(state["finetune"]["policy"])

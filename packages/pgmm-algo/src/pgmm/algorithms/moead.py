@@ -68,6 +68,7 @@ class MOEAD:
 
     def __init__(self, bench: Workbench, config: MOEADConfig) -> None:
         self.bench = bench
+        config = config.resolved(bench.reward_dim)
         self.config = config
         self.preferences = mo_metrics.uniform_weights(bench.reward_dim, config.num_tasks)
         self.neighbours = neighbourhoods(self.preferences, config.neighbourhood)

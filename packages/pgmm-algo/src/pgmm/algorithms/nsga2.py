@@ -227,6 +227,7 @@ class NSGA2:
 
     def __init__(self, bench: Workbench, config: NSGA2Config) -> None:
         self.bench = bench
+        config = config.resolved(bench.reward_dim)
         self.config = config
         n = config.population_size
         self.generation_iterations = max(1, round(config.refine_steps / bench.ppo.steps_per_task))

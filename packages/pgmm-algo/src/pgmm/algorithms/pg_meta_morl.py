@@ -44,8 +44,9 @@ Choices where the paper leaves room (each is a config field of
   the improvement of an adaptation from θ, and Algorithm 3's (ω_j, F(π_θi), F(π_θij)), the
   improvement of one more step from an adapted policy (n·M of them per iteration against n).
   The model fitted on both predicts F(π_θ) + Δ(ω) for the next adaptation from θ; with the
-  robust loss, a minority kind can be discounted as outliers. ``augment_preferences=0`` keeps
-  only the first kind.
+  robust loss, a minority kind can be discounted as outliers. ``prediction_data='adaptation'``
+  (or ``augment_preferences=0``) fits Δ on the first kind only, the improvement that task
+  selection predicts; the package README compares the two.
 * **Improvement model**: fitted on the tuples of the last ``prediction_window`` iterations,
   because the meta-policy, and with it the improvement it can make, changes every iteration.
 * **Task selection** predicts F(π_θ) + Δ(ω) from the updated meta-policy's measured F, over 2M
@@ -81,6 +82,7 @@ class PGMetaMORL:
 
     def __init__(self, bench: Workbench, config: PGMetaMORLConfig) -> None:
         self.bench = bench
+        config = config.resolved(bench.reward_dim)
         self.config = config
         m = bench.reward_dim
         self.meta = bench.new_policy(1)
@@ -176,10 +178,11 @@ class PGMetaMORL:
             to_archive = np.arange(n * big_m)
         else:
             to_archive = self._worth_measuring(estimates, adapted_objectives)
-        for j in range(n * big_m):
-            self.buffer.append(
-                weights[j], adapted_objectives[parents[j]], estimates[j], self.iteration
-            )
+        if cfg.prediction_data == "all":
+            for j in range(n * big_m):
+                self.buffer.append(
+                    weights[j], adapted_objectives[parents[j]], estimates[j], self.iteration
+                )
         if len(to_archive) == 0:
             return []
         if measured is None:

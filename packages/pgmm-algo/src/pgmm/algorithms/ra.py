@@ -21,6 +21,7 @@ class RadialAlgorithm:
 
     def __init__(self, bench: Workbench, config: RAConfig) -> None:
         self.bench = bench
+        config = config.resolved(bench.reward_dim)
         self.config = config
         self.preferences = mo_metrics.uniform_weights(bench.reward_dim, config.num_tasks)
         self.policy = bench.new_policy(config.num_tasks)
