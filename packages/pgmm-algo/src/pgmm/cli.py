@@ -95,7 +95,23 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument(
         "--quiet", action="store_true", help="one log line per iteration, no progress bar"
     )
-    p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard scalars")
+    board = p.add_mutually_exclusive_group()
+    board.add_argument(
+        "--tensorboard",
+        nargs="?",
+        const=True,
+        default=None,
+        metavar="DIR",
+        help="write TensorBoard scalars to DIR (no DIR: RUN/tensorboard); by default they go to "
+        "RUN/tensorboard when tensorboard is installed",
+    )
+    board.add_argument(
+        "--no-tensorboard",
+        dest="tensorboard",
+        action="store_false",
+        default=None,
+        help="no TensorBoard logs",
+    )
     p.add_argument(
         "--preset",
         choices=sorted(PRESETS),

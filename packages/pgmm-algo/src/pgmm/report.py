@@ -512,6 +512,17 @@ def _rank_table(
     }
     out = []
     for env in [*envs, "average"]:
+        learning = [cells.get((env, "learning_steps", a)) for a in algos]
+        evaluation = [cells.get((env, "eval_steps", a)) for a in algos]
+        if all(c is not None for c in learning + evaluation):
+            tds = "".join(
+                f"<td>{float(lc['mean']) / 1e6:.3g} + {float(ec['mean']) / 1e6:.3g}</td>"  # type: ignore[index]
+                for lc, ec in zip(learning, evaluation, strict=True)
+            )
+            out.append(
+                f'<tr><td class="l">{_esc(env)}</td><td class="l">steps: learning + '
+                f"evaluation (×10<sup>6</sup>)</td>{tds}</tr>"
+            )
         for metric in ("H", "S"):
             row = [cells.get((env, metric, a)) for a in algos]
             if env == "average":

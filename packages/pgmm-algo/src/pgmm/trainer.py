@@ -35,6 +35,7 @@ from pgmm.config import (
     config_to_dict,
 )
 from pgmm.runs import RunFolder, RunFolderError
+from pgmm.tensorboard_log import open_log, resolve_log_dir, tensorboard_installed
 from pgmm.workbench import Workbench
 
 
@@ -188,17 +189,22 @@ def train(
     resume: bool = False,
     progress: str = "bar",
     stream: TextIO | None = None,
-    tensorboard: bool = False,
+    tensorboard: bool | str | Path | None = None,
     max_iterations: int | None = None,
 ) -> TrainResult:
     """Run (or, with ``resume``, continue) a training run until the budget is used.
 
     ``progress`` is ``"bar"`` (a progress bar with steps, steps/s, HV, archive size and ETA),
     ``"log"`` (one line per iteration, for log files) or ``"none"``. ``max_iterations`` stops
-    early (used to test interruption; the budget still bounds the run).
+    early (used to test interruption; the budget still bounds the run). ``tensorboard``: None
+    logs into ``RUN/tensorboard`` if tensorboard is installed, False never, True there always, a
+    path there (:mod:`pgmm.tensorboard_log`).
     """
     if progress not in ("bar", "log", "none"):
         raise ValueError(f"progress: expected 'bar', 'log' or 'none', got {progress!r}")
+    resolve_log_dir(
+        tensorboard, None if out is None else Path(out), installed=tensorboard_installed()
+    )
     stream = sys.stderr if stream is None else stream
     settings = settings.resolved()
     # Build (and so validate) everything before the run folder is created.
@@ -258,11 +264,16 @@ def _run_iterations(
     *,
     progress: str,
     stream: TextIO,
-    tensorboard: bool,
+    tensorboard: bool | str | Path | None,
     max_iterations: int | None,
 ) -> None:
     """Iterate while the next iteration fits in the budget, saving the run after each one."""
-    writer = _tensorboard_writer(folder) if tensorboard else None
+    writer = open_log(
+        tensorboard,
+        None if folder is None else folder.path,
+        history=metrics,
+        config=None if folder is None else folder.config(),
+    )
     bar = _progress_bar(total, _budget_used(bench), stream) if progress == "bar" else None
     started = time.perf_counter() - (metrics[-1]["wall_seconds"] if metrics else 0.0)
     eval_per_iteration = _largest_eval_increment(metrics)
@@ -286,8 +297,7 @@ def _run_iterations(
             if folder is not None:
                 _save(folder, bench, algorithm, metrics)
             if writer is not None:
-                for key, value in row.items():
-                    writer.add_scalar(key, value, int(row["learning_steps"]))
+                writer.write(row)
             if bar is not None:
                 bar.set_postfix(hv=f"{row['hypervolume']:.4g}", archive=int(row["archive_size"]))
                 bar.update(_budget_used(bench) - before)
@@ -377,18 +387,6 @@ def _log_line(row: dict[str, float], total: int) -> str:
         f"{row['steps_per_second']:.0f} learning steps/s), "
         f"HV {row['hypervolume']:.6g}, S {row['sparsity']:.6g}, archive {int(row['archive_size'])}"
     )
-
-
-def _tensorboard_writer(folder: RunFolder | None) -> Any:
-    if folder is None:
-        raise ValueError("--tensorboard: needs a run folder (--out)")
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:
-        raise ValueError(
-            "--tensorboard: the tensorboard package is not installed (pip install tensorboard)"
-        ) from None
-    return SummaryWriter(log_dir=str(folder.path / "tensorboard"))
 
 
 def front_table(archive: ParetoArchive, objective_names: Sequence[str] | None = None) -> str:
