@@ -125,27 +125,80 @@ def front_figure(
                 edgecolors="black",
                 linewidths=0.6,
             )
-        order = np.argsort(points[:, a])
-        for rank, i in enumerate(order):
-            # alternate above and below so that labels of neighbouring points overlap less
-            dy = 6 if rank % 2 == 0 else -11
-            ax.annotate(
-                labels[i],
-                (points[i, a], points[i, b]),
-                textcoords="offset points",
-                xytext=(4, dy),
-                fontsize=7.5,
-                fontweight="bold" if i in marked else "normal",
-                color="tab:orange" if i in marked else "0.25",
-            )
+        ax.margins(0.12)
         ax.set_xlabel(names[a])
         ax.set_ylabel(names[b])
         ax.grid(alpha=0.3)
-        ax.margins(0.12)
     if title:
         fig.suptitle(title)
     fig.tight_layout()
+    # labels last: their placement needs the final axes positions and limits
+    for ax, (a, b) in zip(axes, pairs, strict=True):
+        ax.set_autoscale_on(False)
+        _label_points(ax, points[:, a], points[:, b], labels, marked)
     return fig
+
+
+_LABEL_SIZE = 7.5  # points
+
+
+def _label_points(ax: Any, xs: Any, ys: Any, labels: Sequence[str], marked: set[int]) -> None:
+    """Label every point where its text overlaps no earlier label and no point, if it can.
+
+    Greedy placement in display space: points are taken in order of x, each label tries
+    positions around its point at growing distances and takes the first free one (the least
+    crowded otherwise); a label placed away from its point gets a thin leader line.
+    """
+    fig = ax.figure
+    to_px = fig.dpi / 72.0
+    centres = ax.transData.transform(np.column_stack([xs, ys]))
+    taken: list[tuple[float, float, float, float]] = []
+    dot = 4.0 * to_px  # half-size of a point's marker, in pixels
+    directions = [(1, 1), (1, -1), (-1, 1), (-1, -1), (1, 0), (-1, 0), (0, 1), (0, -1)]
+    for i in np.argsort(xs, kind="stable"):
+        w = len(labels[i]) * _LABEL_SIZE * 0.62 * to_px
+        h = _LABEL_SIZE * 1.25 * to_px
+        best, best_cost = (4.0, 4.0), np.inf
+        for radius in (5.0, 12.0, 20.0, 30.0, 42.0):
+            for dx, dy in directions:
+                ox, oy = dx * radius, dy * radius
+                x0 = centres[i, 0] + ox * to_px - (w if dx < 0 else (w / 2 if dx == 0 else 0))
+                y0 = centres[i, 1] + oy * to_px - (h if dy < 0 else (h / 2 if dy == 0 else 0))
+                box = (x0, y0, x0 + w, y0 + h)
+                cost = sum(_overlap(box, t) for t in taken) + sum(
+                    _overlap(box, (cx - dot, cy - dot, cx + dot, cy + dot)) for cx, cy in centres
+                )
+                if cost < best_cost:
+                    best, best_cost = (ox, oy), cost
+                    anchor = (x0, y0)
+            if best_cost == 0:
+                break
+        x0, y0 = anchor
+        taken.append((x0, y0, x0 + w, y0 + h))
+        far = max(abs(best[0]), abs(best[1])) > 6
+        ax.annotate(
+            labels[i],
+            (xs[i], ys[i]),
+            textcoords="offset points",
+            xytext=best,
+            ha="left" if best[0] > 0 else ("right" if best[0] < 0 else "center"),
+            va="bottom" if best[1] > 0 else ("top" if best[1] < 0 else "center"),
+            fontsize=_LABEL_SIZE,
+            fontweight="bold" if i in marked else "normal",
+            color="tab:orange" if i in marked else "0.25",
+            arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.5} if far else None,
+        )
+
+
+def _overlap(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    """Area shared by two boxes (x0, y0, x1, y1)."""
+    return max(0.0, min(a[2], b[2]) - max(a[0], b[0])) * max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+
+
+def _steps_axis(ax: Any) -> None:
+    from matplotlib.ticker import EngFormatter
+
+    ax.xaxis.set_major_formatter(EngFormatter(sep=""))
 
 
 def quality_figure(metrics: Sequence[Mapping[str, float]]) -> Any:
@@ -159,6 +212,7 @@ def quality_figure(metrics: Sequence[Mapping[str, float]]) -> Any:
         else:
             ax.text(0.5, 0.5, "no iteration finished", ha="center", transform=ax.transAxes)
         ax.set_xlabel("learning env steps")
+        _steps_axis(ax)
         ax.set_title(key + (" (lower is better)" if key == "sparsity" else ""))
         ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -200,13 +254,23 @@ def fronts_figure(fronts: Mapping[str, Any], names: Sequence[str], title: str) -
     )
     axes = np.atleast_1d(axes)
     plotted = False
-    for label, front in fronts.items():
+    for n, (label, front) in enumerate(fronts.items()):
         points = np.asarray(front, dtype=np.float64)
         if points.size == 0:
             continue
         plotted = True
         for ax, (a, b) in zip(axes, pairs, strict=True):
-            ax.scatter(points[:, a], points[:, b], s=14, label=label)
+            # open markers of different shapes: algorithms that found the same point all show
+            ax.scatter(
+                points[:, a],
+                points[:, b],
+                s=30,
+                marker="os^DvP*X"[n % 8],
+                facecolors="none",
+                edgecolors=f"C{n % 10}",
+                linewidths=1.1,
+                label=label,
+            )
     for ax, (a, b) in zip(axes, pairs, strict=True):
         ax.set_xlabel(names[a])
         ax.set_ylabel(names[b])

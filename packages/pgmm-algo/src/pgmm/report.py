@@ -104,9 +104,9 @@ h1 { font-size: 1.6em; margin: 0 0 4px; }
 h2 { font-size: 1.2em; margin: 32px 0 10px; border-bottom: 1px solid #ddd; padding-bottom: 4px; }
 .sub { color: #666; margin: 0 0 18px; font-size: 0.92em; }
 .cards { display: flex; flex-wrap: wrap; gap: 10px; }
-.stat { background: #fff; border: 1px solid #e2e2e6; border-radius: 8px; padding: 8px 14px;
-        min-width: 120px; }
-.stat b { display: block; font-size: 1.15em; }
+.stat { background: #fff; border: 1px solid #e2e2e6; border-radius: 8px; padding: 6px 12px;
+        min-width: 96px; }
+.stat b { display: block; font-size: 1.05em; }
 .stat span { color: #666; font-size: 0.8em; }
 figure { margin: 0; }
 img.fig { max-width: 100%; background: #fff; border: 1px solid #e2e2e6; border-radius: 6px; }
