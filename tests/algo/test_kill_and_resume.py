@@ -1,4 +1,9 @@
-"""A run killed with SIGKILL loses at most one iteration and resumes to the same archive."""
+"""A run killed with SIGKILL loses at most one iteration and resumes to the same archive.
+
+The budget holds 16 iterations and the kill comes after the second checkpoint, so the child is
+still running when it is killed; the test fails if it is not (a kill that never happened
+proves nothing about resuming).
+"""
 
 from __future__ import annotations
 
@@ -46,11 +51,11 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path):
         if checkpoint.exists() and RunFolder(cut).load_checkpoint()["iteration"] >= 2:
             break
         time.sleep(0.02)
-    killed_at = None
-    if proc.poll() is None:
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
-        killed_at = RunFolder(cut).load_checkpoint()["iteration"]
+    assert proc.poll() is None, "the run ended before it could be killed mid-run"
+    os.kill(proc.pid, signal.SIGKILL)
+    assert proc.wait() == -signal.SIGKILL
+    killed_at = RunFolder(cut).load_checkpoint()["iteration"]
+    assert 2 <= killed_at < 16  # killed mid-run: the resume has real work to do
     # at most the iteration in flight is lost; files derived from the checkpoint may lag it
     # by one (a kill between their writes) and are rewritten on resume
     iteration = RunFolder(cut).load_checkpoint()["iteration"]
@@ -59,5 +64,3 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path):
     subprocess.run(_pgmm("train", "--resume", str(cut), "--quiet"), check=True, capture_output=True)
     assert _archive(cut) == _archive(whole)
     assert RunFolder(cut).load_metrics()[-1]["learning_steps"] == 4096
-    if killed_at is not None:
-        assert killed_at < 16  # the kill happened before the end: the resume did real work
