@@ -179,3 +179,10 @@ def test_the_dry_run_json_is_what_the_run_folder_records(capsys, tmp_path):
 def test_contact_forces_off_is_refused_by_envs_without_them(capsys):
     assert main(["train", "--env", "mo-Ant-v2", "--no-contact-forces", "--dry-run"]) == 2
     assert "contact_forces: mo-Ant-v2 has no contact forces" in capsys.readouterr().err
+
+
+def test_the_root_readme_shows_the_current_table():
+    from pathlib import Path
+
+    readme = Path(__file__).resolve().parents[2] / "README.md"
+    assert protocol_table() in readme.read_text(encoding="utf-8")
