@@ -141,6 +141,22 @@ def test_adaptation_figure(tmp_path):
     table = (tmp_path / "adaptation_mo-ToyPointMass-v0.md").read_text()
     assert "mean ± std over seeds 0, 1" in table
     assert table.count("\n| ") == 4  # header + iterations 0, 1, 2
+    # the results as committed (no .pt files) rebuild the same curves, table and figure
+    for pt in tmp_path.rglob("*.pt"):
+        pt.unlink()
+    (tmp_path / "adaptation_mo-ToyPointMass-v0.json").unlink()
+    log = []
+    run_bench(plan, tmp_path, adaptation=True, table_only=True, log=log.append)
+    assert log == []  # nothing ran
+    again = json.loads((tmp_path / "adaptation_mo-ToyPointMass-v0.json").read_text())
+    assert again == curves
+    assert (tmp_path / "adaptation_mo-ToyPointMass-v0.md").read_text() == table
+
+
+def test_table_only_needs_an_existing_folder(tmp_path):
+    plan = make_plan(envs=["mo-ToyPointMass-v0"], algos=["ra"], seeds=1, total_steps=192)
+    with pytest.raises(ValueError, match="--out: .* is not a benchmark folder"):
+        run_bench(plan, tmp_path / "missing", table_only=True)
 
 
 def test_a_benchmark_folder_with_other_settings_is_refused(tmp_path):

@@ -42,10 +42,11 @@ import mo_metrics
 from pgmm import protocol
 from pgmm.config import config_to_dict
 from pgmm.envs import env_dims
-from pgmm.runs import RunFolder, atomic_write_text
+from pgmm.runs import POLICIES_FILE, RunFolder, atomic_write_text
 from pgmm.trainer import Settings, algorithm_spec, settings_from_tables
 
 DONE_FILE = "done.json"
+ADAPTATION_FILE = "adaptation.json"  # a pg-meta-morl run's Fig. 5 curves, once computed
 
 ALGORITHM_LABELS = {
     "ra": "RA",
@@ -481,17 +482,39 @@ def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
             f"{plan.run_dir(out, env, 'pg-meta-morl', 0).parent}"
         )
     per_seed: dict[str, list[list[float]]] = {"meta-policy": [], "random": []}
+    used = []
     for seed in seeds:
         run = RunFolder.open(plan.run_dir(out, env, "pg-meta-morl", seed))
-        m = int(run.load_archive()["reward_dim"])
-        rng = np.random.default_rng(10_000 + seed)
-        preferences = mo_metrics.random_weights(m, plan.adaptation_preferences, rng=rng)
-        for label, init in (("meta-policy", "meta"), ("random", "random")):
-            result = adapt_run(
-                run, preferences, iterations=plan.adaptation_iterations, init=init, seed=seed
-            )
-            per_seed[label].append([_positive_hv(h) for h in result.history])
-    curves: dict[str, Any] = {"seeds": seeds}
+        cache = run.path / ADAPTATION_FILE
+        key = {
+            "preferences": plan.adaptation_preferences,
+            "iterations": plan.adaptation_iterations,
+        }
+        record = json.loads(cache.read_text()) if cache.exists() else {}
+        if record.get("settings") != key and not (run.path / POLICIES_FILE).exists():
+            continue  # results without policies (copied without their .pt files)
+        if record.get("settings") != key:
+            # the run's own adaptation, kept beside it: a results folder without the policies
+            # (committed without its .pt files) still rebuilds the figure
+            m = int(run.load_archive()["reward_dim"])
+            rng = np.random.default_rng(10_000 + seed)
+            preferences = mo_metrics.random_weights(m, plan.adaptation_preferences, rng=rng)
+            record = {"settings": key, "preferences": preferences.tolist()}
+            for label, init in (("meta-policy", "meta"), ("random", "random")):
+                result = adapt_run(
+                    run, preferences, iterations=plan.adaptation_iterations, init=init, seed=seed
+                )
+                record[label] = [_positive_hv(h) for h in result.history]
+            atomic_write_text(cache, json.dumps(record, indent=2) + "\n")
+        for label in per_seed:
+            per_seed[label].append(record[label])
+        used.append(seed)
+    if not per_seed["meta-policy"]:
+        raise ValueError(
+            f"--adaptation: no run of {env} has its policies or its {ADAPTATION_FILE} for "
+            f"{plan.adaptation_preferences} preferences x {plan.adaptation_iterations} iterations"
+        )
+    curves: dict[str, Any] = {"seeds": used}
     for label, runs in per_seed.items():
         values = np.asarray(runs, dtype=np.float64)
         curves[label] = {
@@ -554,17 +577,30 @@ def plot_adaptation(curves: dict[str, Any], path: Path, env: str) -> Path:
 
 
 def run_bench(
-    plan: BenchPlan, out: str | Path, *, jobs: int = 1, adaptation: bool = False, log: Any = print
+    plan: BenchPlan,
+    out: str | Path,
+    *,
+    jobs: int = 1,
+    adaptation: bool = False,
+    table_only: bool = False,
+    log: Any = print,
 ) -> str:
-    """Run the grid, then write the table, the front plots and (optionally) Fig. 5."""
+    """Run the grid, then write the table, the front plots and (optionally) Fig. 5.
+
+    ``table_only`` runs nothing: it rebuilds the outputs from the finished runs in ``out``
+    (e.g. a committed ``results/`` folder, which holds no policies).
+    """
     out = Path(out)
+    if table_only and not out.is_dir():
+        raise ValueError(f"--out: {out} is not a benchmark folder")
     out.mkdir(parents=True, exist_ok=True)
     record = dataclasses.asdict(plan)
     record["algorithm_configs"] = {
         name: config_to_dict(config) for name, config in plan.algorithm_configs.items()
     }
-    atomic_write_text(out / "plan.json", json.dumps(record, indent=2, default=list) + "\n")
-    run_grid(plan, out, jobs=jobs, log=log)
+    if not table_only:
+        atomic_write_text(out / "plan.json", json.dumps(record, indent=2, default=list) + "\n")
+        run_grid(plan, out, jobs=jobs, log=log)
     markdown = write_table(plan, out)
     plot_fronts(plan, out)
     if adaptation:

@@ -168,6 +168,11 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument(
         "--adaptation", action="store_true", help="also make Fig. 5 (adaptation_<env>.png)"
     )
+    p.add_argument(
+        "--table-only",
+        action="store_true",
+        help="run nothing: rebuild the table and figures from the finished runs in --out",
+    )
     p.set_defaults(handler=_cmd_bench)
 
     p = sub.add_parser("envs", help="list the multi-objective environments")
@@ -426,7 +431,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         ppo_overrides=ppo,
         run_overrides=run,
     )
-    markdown = run_bench(plan, args.out, jobs=args.jobs, adaptation=args.adaptation)
+    markdown = run_bench(
+        plan, args.out, jobs=args.jobs, adaptation=args.adaptation, table_only=args.table_only
+    )
     print(markdown)
     print(f"wrote {args.out / 'table.md'}, {args.out / 'table.csv'} and the figures")
     return 0
