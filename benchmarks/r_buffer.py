@@ -7,7 +7,7 @@ PG-Meta-MORL with ``prediction_data='all'`` and ``'adaptation'`` on two environm
 seeds (100-102: not the seeds any reported result uses) under the campaign protocol at a reduced
 budget, and prints the final hypervolume and sparsity of each, mean ± std over the seeds.
 
-    python benchmarks/r_buffer.py --out bench/r_buffer [--total-steps 500000] [--jobs 2]
+    python benchmarks/r_buffer.py --out bench/r_buffer [--total-steps 300000] [--jobs 2]
 
 Resumable: finished runs are skipped.
 """
@@ -31,7 +31,7 @@ SEEDS = (100, 101, 102)
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--total-steps", type=int, default=500_000)
+    parser.add_argument("--total-steps", type=int, default=300_000)
     parser.add_argument("--jobs", type=int, default=1)
     args = parser.parse_args()
     rows = []
