@@ -173,3 +173,19 @@ def test_report_refuses_what_it_cannot_read(tmp_path, capsys):
     assert "out: expected an .html file" in capsys.readouterr().err
     assert main(["report", str(tmp_path / "empty"), "--animations", "-1"]) == 2
     assert "--animations: expected a non-negative number" in capsys.readouterr().err
+
+
+def test_three_objectives_show_every_pair_of_objectives(tmp_path):
+    run = tmp_path / "run3"
+    argv = ["train", "--env", "mo-ToyPointMass3-v0", "--total-steps", "384", "--out", str(run),
+            "--quiet", *TINY_RA]  # fmt: skip
+    assert main(argv) == 0
+    page = _parse(write_report(run, tmp_path / "r3.html", animations=0))
+    front_w, front_h = _decode(page.images[0])[1]
+    assert front_w > 2 * front_h  # three projections side by side
+    header = " ".join(page.text)
+    for name in ("ω F1", "ω F2", "ω F3"):
+        assert name in header
+    assert sorted(page.rows) == sorted(
+        e["id"] for e in json.loads((run / "archive.json").read_text())["entries"]
+    )
