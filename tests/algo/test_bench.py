@@ -155,7 +155,7 @@ def test_adaptation_figure(tmp_path):
 
 def test_table_only_needs_an_existing_folder(tmp_path):
     plan = make_plan(envs=["mo-ToyPointMass-v0"], algos=["ra"], seeds=1, total_steps=192)
-    with pytest.raises(ValueError, match="--out: .* is not a benchmark folder"):
+    with pytest.raises(ValueError, match=r"--out: .* is not a benchmark folder"):
         run_bench(plan, tmp_path / "missing", table_only=True)
 
 
