@@ -101,3 +101,84 @@ def test_igd_matches():
     assert mo_metrics.igd(front, reference) == pytest.approx(
         moocore.igd(front, ref=reference), rel=RTOL
     )
+
+
+# --- pareto_rank, igd_plus, epsilon: moocore minimises by default and calls the reference set
+# `ref`; ours maximise by default and call it `reference_front` (same argument order). -------
+
+
+def moocore_ranks(points, maximise):
+    # moocore 0.3.2 tests `if maximise:` for one objective, so a list [False] negates; pass the
+    # minimisation problem instead.
+    return moocore.pareto_rank(np.where(maximise, -points, points))
+
+
+def rank_sets(rng, m):
+    n = 400 if m <= 3 else 200
+    front = sphere_front(rng, n // 4, m)
+    return {
+        "uniform": rng.random((n, m)),
+        "grid with ties and copies": rng.integers(0, 5, size=(n, m)).astype(float),
+        "nested fronts": rng.permutation(np.concatenate([front, 0.8 * front, 0.8 * front, front])),
+        "all copies": np.ones((20, m)),
+        "one tied objective": np.column_stack([np.zeros(n), rng.random((n, m - 1))])
+        if m > 1
+        else np.zeros((n, 1)),
+    }
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 4, 5])
+def test_pareto_rank_matches(m):
+    rng = np.random.default_rng(700 + m)
+    for name, points in rank_sets(rng, m).items():
+        for maximise in (True, False, [bool(b) for b in rng.integers(0, 2, size=m)]):
+            ours = mo_metrics.pareto_rank(points, maximise=maximise)
+            expected = moocore_ranks(points, np.broadcast_to(maximise, (m,)))
+            np.testing.assert_array_equal(ours, expected, err_msg=f"{name}, {maximise}")
+
+
+def reference_pairs(rng, m):
+    """(front, reference front) pairs, all values >= 0.05 (the multiplicative epsilon needs > 0)."""
+    front = 0.05 + sphere_front(rng, 60, m)
+    reference = 0.05 + sphere_front(rng, 90, m)
+    grid = 1.0 + rng.integers(0, 4, size=(50, m)).astype(float)
+    return {
+        "random fronts": (front, reference),
+        "random clouds": (0.05 + rng.random((70, m)), 0.05 + rng.random((40, m))),
+        "ties and copies": (grid, 1.0 + rng.integers(0, 4, size=(30, m)).astype(float)),
+        "front on the reference": (reference, reference),
+        "reference inside the front": (np.concatenate([front, reference[:10]]), reference[:10]),
+        "front inside the reference": (reference[:10], reference),
+        "front above the reference": (1.5 * reference, reference),
+        "one point each": (front[:1], reference[:1]),
+    }
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 5])
+def test_igd_plus_and_epsilon_match(m):
+    rng = np.random.default_rng(800 + m)
+    pairs = [
+        ("igd_plus", mo_metrics.igd_plus, moocore.igd_plus),
+        ("epsilon_additive", mo_metrics.epsilon_additive, moocore.epsilon_additive),
+        ("epsilon_multiplicative", mo_metrics.epsilon_multiplicative, moocore.epsilon_mult),
+    ]
+    for case, (front, reference) in reference_pairs(rng, m).items():
+        for maximise in (True, False, [bool(b) for b in rng.integers(0, 2, size=m)]):
+            for name, ours, theirs in pairs:
+                got = ours(front, reference, maximise=maximise)
+                expected = theirs(front, ref=reference, maximise=maximise)
+                assert got == pytest.approx(expected, rel=1e-12, abs=1e-15), (name, case, maximise)
+
+
+def test_subset_and_superset_values():
+    # The conventions stated in the docstrings, checked on moocore's side too.
+    rng = np.random.default_rng(9)
+    reference = 0.05 + sphere_front(rng, 50, 3)
+    for ours, theirs, neutral in [
+        (mo_metrics.igd_plus, moocore.igd_plus, 0.0),
+        (mo_metrics.epsilon_additive, moocore.epsilon_additive, 0.0),
+        (mo_metrics.epsilon_multiplicative, moocore.epsilon_mult, 1.0),
+    ]:
+        assert ours(reference, reference) == neutral
+        assert theirs(reference, ref=reference, maximise=True) == neutral
+        assert ours(reference, reference[:5]) == neutral  # the reference is part of the front

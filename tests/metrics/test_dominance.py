@@ -1,4 +1,4 @@
-"""is_nondominated and pareto_front: hand-made cases, duplicates, and a brute-force oracle."""
+"""is_nondominated, pareto_front and pareto_rank: hand-made cases, duplicates, brute-force oracles."""
 
 import hypothesis.extra.numpy as hnp
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mo_metrics import is_nondominated, pareto_front
+from mo_metrics import is_nondominated, pareto_front, pareto_rank
 
 FAST = settings.get_profile("mo-metrics")
 
@@ -115,3 +115,63 @@ def test_large_clouds_match_brute_force(m):
             _, first = np.unique(points, axis=0, return_index=True)
             expected &= np.isin(np.arange(len(points)), first)
         np.testing.assert_array_equal(got, expected)
+
+
+# --- pareto_rank (non-dominated sorting) -------------------------------------------------------
+
+
+def brute_force_ranks(points):
+    """Peel fronts by the definition (maximisation): front k = non-dominated rows of what is left."""
+    dominates = (points[:, None, :] >= points[None, :, :]).all(axis=2) & (
+        points[:, None, :] > points[None, :, :]
+    ).any(axis=2)  # dominates[i, j]: row i dominates row j
+    ranks = np.full(len(points), -1)
+    left = np.ones(len(points), dtype=bool)
+    front = 0
+    while left.any():
+        first = left & ~(dominates & left[:, None]).any(axis=0)
+        ranks[first] = front
+        left &= ~first
+        front += 1
+    return ranks
+
+
+def test_pareto_rank_by_hand():
+    P = [[1, 5], [2, 2], [3, 3], [1, 1], [0, 6], [2, 2], [3, 0]]
+    assert pareto_rank(P).tolist() == [0, 1, 0, 2, 0, 1, 1]
+    assert pareto_rank(P, maximise=False).tolist() == [1, 1, 2, 0, 0, 1, 0]
+    assert pareto_rank(P, maximise=[True, False]).tolist() == [2, 1, 1, 1, 3, 1, 0]
+    chain = [[0, 0, 0], [2, 2, 2], [1, 1, 1], [3, 3, 3], [1, 1, 1]]
+    assert pareto_rank(chain).tolist() == [3, 1, 2, 0, 2]
+    assert pareto_rank([[1], [3], [3], [2]]).tolist() == [2, 0, 0, 1]
+
+
+def test_pareto_rank_edge_cases():
+    assert pareto_rank([]).shape == (0,)
+    assert pareto_rank(np.empty((0, 4))).dtype.kind == "i"
+    assert pareto_rank([[5.0, -1.0]]).tolist() == [0]
+    assert pareto_rank(np.ones((6, 3))).tolist() == [0] * 6  # copies never dominate each other
+    # A tie in one objective is not dominance, a tie with a strict gain elsewhere is.
+    assert pareto_rank([[1, 1, 0], [1, 1, 1], [1, 0, 1]]).tolist() == [1, 0, 1]
+
+
+@FAST
+@given(clouds(max_m=6, max_n=40))
+def test_pareto_rank_matches_brute_force(points):
+    np.testing.assert_array_equal(pareto_rank(points), brute_force_ranks(points))
+
+
+@FAST
+@given(clouds(max_m=5, max_n=30))
+def test_pareto_ranks_are_fronts_peeled_by_is_nondominated(points):
+    ranks = pareto_rank(points)
+    if len(points):
+        assert sorted(set(ranks.tolist())) == list(range(ranks.max() + 1))
+    np.testing.assert_array_equal(ranks == 0, is_nondominated(points, keep_duplicates=True))
+
+
+@pytest.mark.parametrize("m", [2, 3, 4])
+def test_pareto_rank_of_large_clouds_matches_brute_force(m):
+    rng = np.random.default_rng(40 + m)
+    for points in (rng.random((500, m)), rng.integers(0, 6, size=(500, m)).astype(float)):
+        np.testing.assert_array_equal(pareto_rank(points), brute_force_ranks(points))

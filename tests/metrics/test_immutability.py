@@ -26,6 +26,10 @@ CALLS = {
     "sparsity": lambda p: mm.sparsity(p),
     "cardinality": lambda p: mm.cardinality(p),
     "igd": lambda p: mm.igd(p, p[::-1]),
+    "igd_plus": lambda p: mm.igd_plus(p, p[::-1] + 0.5),
+    "epsilon_additive": lambda p: mm.epsilon_additive(p, p[::-1] + 0.5, maximise=False),
+    "epsilon_multiplicative": lambda p: mm.epsilon_multiplicative(p + 1.0, p[::-1] + 0.5),
+    "pareto_rank": lambda p: mm.pareto_rank(p, maximise=[False] * p.shape[1]),
 }
 
 

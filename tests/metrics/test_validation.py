@@ -5,13 +5,17 @@ import pytest
 
 from mo_metrics import (
     cardinality,
+    epsilon_additive,
+    epsilon_multiplicative,
     expected_utility,
     hypervolume,
     hypervolume_contributions,
     igd,
+    igd_plus,
     is_nondominated,
     maximum_utility_loss,
     pareto_front,
+    pareto_rank,
     sparsity,
 )
 
@@ -26,11 +30,23 @@ POINT_FUNCTIONS = {
     "pareto_front": lambda p: pareto_front(p),
     "sparsity": lambda p: sparsity(p),
     "cardinality": lambda p: cardinality(p),
+    "pareto_rank": lambda p: pareto_rank(p),
 }
 FRONT_FUNCTIONS = {
     "expected_utility": lambda f: expected_utility(f, WEIGHTS),
     "maximum_utility_loss": lambda f: maximum_utility_loss(f, GOOD, WEIGHTS),
     "igd": lambda f: igd(f, GOOD),
+    "igd_plus": lambda f: igd_plus(f, GOOD),
+    "epsilon_additive": lambda f: epsilon_additive(f, GOOD),
+    "epsilon_multiplicative": lambda f: epsilon_multiplicative(f, GOOD),
+}
+# The reference-set indicators, with their reference front as the second argument.
+REFERENCE_FUNCTIONS = {
+    "igd": igd,
+    "igd_plus": igd_plus,
+    "epsilon_additive": epsilon_additive,
+    "epsilon_multiplicative": epsilon_multiplicative,
+    "maximum_utility_loss": lambda f, r: maximum_utility_loss(f, r, WEIGHTS),
 }
 
 
@@ -151,3 +167,40 @@ def test_non_numeric_input_is_a_value_error():
 def test_points_need_an_objective():
     with pytest.raises(ValueError, match="points must have at least one objective"):
         is_nondominated(np.empty((3, 0)))
+
+
+@pytest.mark.parametrize("name", sorted(REFERENCE_FUNCTIONS))
+def test_reference_fronts_are_checked_like_fronts(name):
+    function = REFERENCE_FUNCTIONS[name]
+    with pytest.raises(ValueError, match="reference_front must contain at least one point"):
+        function(GOOD, np.empty((0, 2)))
+    with pytest.raises(ValueError, match=r"reference_front must have 2 objectives"):
+        function(GOOD, [[1.0, 2.0, 3.0]])
+    with pytest.raises(ValueError, match=r"reference_front must contain only finite values"):
+        function(GOOD, [[1.0, np.nan]])
+    with pytest.raises(ValueError, match="reference_front must be a 2-D array"):
+        function(GOOD, [1.0, 2.0])
+
+
+@pytest.mark.parametrize("name", ["igd_plus", "epsilon_additive", "epsilon_multiplicative"])
+def test_reference_indicators_check_maximise(name):
+    with pytest.raises(ValueError, match="maximise must be a bool or one bool per objective"):
+        REFERENCE_FUNCTIONS[name](GOOD, GOOD, maximise=[True])
+    with pytest.raises(ValueError, match="maximise must be a bool or a sequence of bools"):
+        REFERENCE_FUNCTIONS[name](GOOD, GOOD, maximise="max")
+
+
+def test_pareto_rank_checks_maximise():
+    with pytest.raises(ValueError, match="maximise must be a bool or one bool per objective"):
+        pareto_rank(GOOD, maximise=[True, False, True])
+
+
+def test_multiplicative_epsilon_needs_positive_values():
+    with pytest.raises(
+        ValueError, match=r"front must contain only values > 0 .* found 0.0 at index \(1, 0\)"
+    ):
+        epsilon_multiplicative([[1.0, 2.0], [0.0, 1.0]], GOOD)
+    with pytest.raises(
+        ValueError, match=r"reference_front must contain only values > 0 .* found -2.0 at"
+    ):
+        epsilon_multiplicative(GOOD, [[1.0, -2.0]], maximise=False)

@@ -5,12 +5,15 @@ objectives as maximised unless told otherwise (``maximise=``), and raises ``Valu
 the offending argument on bad input.
 """
 
-from mo_metrics.dominance import is_nondominated, pareto_front
+from mo_metrics.dominance import is_nondominated, pareto_front, pareto_rank
 from mo_metrics.hypervolume import hypervolume, hypervolume_contributions
 from mo_metrics.indicators import (
     cardinality,
+    epsilon_additive,
+    epsilon_multiplicative,
     expected_utility,
     igd,
+    igd_plus,
     maximum_utility_loss,
     sparsity,
 )
@@ -21,13 +24,17 @@ __version__ = "0.1.0"
 __all__ = [
     "__version__",
     "cardinality",
+    "epsilon_additive",
+    "epsilon_multiplicative",
     "expected_utility",
     "hypervolume",
     "hypervolume_contributions",
     "igd",
+    "igd_plus",
     "is_nondominated",
     "maximum_utility_loss",
     "pareto_front",
+    "pareto_rank",
     "random_weights",
     "sparsity",
     "uniform_weights",

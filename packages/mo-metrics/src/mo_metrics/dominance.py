@@ -1,4 +1,4 @@
-"""Pareto dominance: which points are non-dominated, and the Pareto front itself.
+"""Pareto dominance: which points are non-dominated, the Pareto front itself, and Pareto ranks.
 
 Internally everything is minimised. A point ``q`` dominates ``p`` when it is at least as good
 in every objective and strictly better in at least one; identical points do not dominate each
@@ -9,14 +9,14 @@ is kept.
 
 from __future__ import annotations
 
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from mo_metrics._validation import as_maximise, as_points, to_minimisation
 
-__all__ = ["is_nondominated", "pareto_front"]
+__all__ = ["is_nondominated", "pareto_front", "pareto_rank"]
 
 # Below this many rows, pruning by a few strong points costs more than it saves.
 _PRUNE_MIN_ROWS = 64
@@ -126,6 +126,151 @@ def pareto_front(
     X = as_points(points)
     mask = is_nondominated(X, maximise=maximise, keep_duplicates=keep_duplicates)
     return X[mask]
+
+
+def pareto_rank(points: ArrayLike, /, *, maximise: bool | ArrayLike = True) -> np.ndarray:
+    """Non-dominated sorting: the index of the front each point belongs to (NSGA-II's rank).
+
+    Front 0 is the set of non-dominated points; front k is the set of points that are
+    non-dominated once fronts 0..k-1 are removed. Equivalently, a point's rank is one more
+    than the highest rank of the points dominating it (0 if none does).
+
+    Parameters
+    ----------
+    points : array_like, shape (n_points, n_objectives)
+        One row per point. An empty input gives an empty result.
+    maximise : bool or sequence of bool, default True
+        Whether objectives are maximised (the MORL convention; moocore minimises by default);
+        one bool for all objectives or one per objective.
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (n_points,)
+        The rank of each row, from 0 up to the number of fronts minus 1; every rank in between
+        occurs. Identical points do not dominate each other, so all copies of a point share
+        its rank. The same ranks as ``moocore.pareto_rank`` (with ``maximise`` passed on).
+
+    Raises
+    ------
+    ValueError
+        If ``points`` is not 2-D, holds NaN or inf, or ``maximise`` has the wrong length.
+
+    See Also
+    --------
+    is_nondominated : the mask of front 0 alone.
+
+    Notes
+    -----
+    One objective: ranks of the distinct values. Two objectives: one pass in lexicographic
+    order that places each point on the first front whose last point does not dominate it
+    (a binary search), O(n log n). Three: the same pass with a 2-D staircase per front,
+    O(n log^2 n). More: fronts peeled one at a time with :func:`is_nondominated`.
+
+    Examples
+    --------
+    >>> from mo_metrics import pareto_rank
+    >>> pareto_rank([[1, 5], [2, 2], [3, 3], [1, 1], [0, 6], [2, 2]])
+    array([0, 1, 0, 2, 0, 1])
+    >>> pareto_rank([[1, 5], [2, 2], [3, 3], [1, 1]], maximise=False)
+    array([1, 1, 2, 0])
+    >>> pareto_rank([[0, 0, 1], [0, 1, 0], [0, 0, 0]])
+    array([0, 0, 1])
+    """
+    X = as_points(points)
+    n, m = X.shape
+    if n == 0:
+        return np.zeros(0, dtype=np.intp)
+    return pareto_ranks_min(to_minimisation(X, as_maximise(maximise, m)))
+
+
+def pareto_ranks_min(X: np.ndarray) -> np.ndarray:
+    """Pareto ranks (0 = non-dominated) of the rows of a minimisation problem."""
+    n, m = X.shape
+    if m == 1:
+        return np.unique(X[:, 0], return_inverse=True)[1].reshape(n).astype(np.intp)
+    if m == 2:
+        return _ranks_2d(X)
+    if m == 3:
+        return _ranks_3d(X)
+    ranks = np.empty(n, dtype=np.intp)
+    remaining = np.arange(n)
+    front = 0
+    while len(remaining):
+        first = nondominated_mask(X[remaining], keep_duplicates=True)
+        ranks[remaining[first]] = front
+        remaining = remaining[~first]
+        front += 1
+    return ranks
+
+
+def _ranks_2d(X: np.ndarray) -> np.ndarray:
+    # In lexicographic order every earlier point has no larger x, so the point of a front that
+    # dominates the most is its last one (lowest y), and it dominates a later point p exactly
+    # when it comes before p in (y, x) order (equal means a copy). Replacing points by their
+    # (y, x) positions, fronts peel like patience sorting: each point goes on the first front
+    # whose last key is not below its own, and the last keys stay sorted.
+    n = len(X)
+    order = lexsort_rows(X)
+    S = X[order]
+    by_y = np.lexsort((S[:, 0], S[:, 1]))
+    T = S[by_y]
+    new = np.ones(n, dtype=bool)
+    np.any(T[1:] != T[:-1], axis=1, out=new[1:])
+    key = np.empty(n, dtype=np.intp)
+    key[by_y] = np.cumsum(new)
+    last: list[int] = []
+    found = []
+    for k in key.tolist():
+        rank = bisect_left(last, k)
+        if rank == len(last):
+            last.append(k)
+        else:
+            last[rank] = k
+        found.append(rank)
+    ranks = np.empty(n, dtype=np.intp)
+    ranks[order] = found
+    return ranks
+
+
+def _ranks_3d(X: np.ndarray) -> np.ndarray:
+    # In lexicographic order a point's dominators all come first, and each front keeps the 2-D
+    # staircase (y ascending, z strictly descending) of its points so far, with the x of the
+    # point behind each step: an earlier point dominates p unless it is a copy of p, and within
+    # one front only copies share a (y, z) projection. Being dominated by front k implies being
+    # dominated by front k - 1, so the first front that does not dominate p is found by binary
+    # search.
+    n = len(X)
+    order = lexsort_rows(X)
+    S = X[order]
+    stairs: list[tuple[list[float], list[float], list[float]]] = []
+    found = []
+    for x, y, z in zip(S[:, 0].tolist(), S[:, 1].tolist(), S[:, 2].tolist(), strict=True):
+        lo, hi = 0, len(stairs)
+        while lo < hi:
+            mid = (lo + hi) // 2
+            sy, sz, sx = stairs[mid]
+            pos = bisect_right(sy, y) - 1
+            if pos >= 0 and sz[pos] <= z and not (sz[pos] == z and sy[pos] == y and sx[pos] == x):
+                lo = mid + 1  # front mid dominates p
+            else:
+                hi = mid
+        found.append(lo)
+        if lo == len(stairs):
+            stairs.append(([y], [z], [x]))
+            continue
+        sy, sz, sx = stairs[lo]
+        pos = bisect_left(sy, y)
+        if pos < len(sy) and sy[pos] == y and sz[pos] == z:
+            continue  # a copy of a point already on this front
+        end = pos
+        while end < len(sy) and sz[end] >= z:  # steps p covers
+            end += 1
+        sy[pos:end] = [y]
+        sz[pos:end] = [z]
+        sx[pos:end] = [x]
+    ranks = np.empty(n, dtype=np.intp)
+    ranks[order] = found
+    return ranks
 
 
 def nondominated_mask(X: np.ndarray, *, keep_duplicates: bool = False) -> np.ndarray:

@@ -1,7 +1,9 @@
-"""Quality indicators beyond the hypervolume: sparsity, utility-based metrics, IGD, cardinality.
+"""Quality indicators beyond the hypervolume: sparsity, utility-based metrics, IGD, IGD+, the
+additive and multiplicative epsilon indicators, cardinality.
 
 All of them take objective vectors as rows. The utility-based metrics use the linear utility
-``u(f) = w . f`` of the MORL literature, to be maximised.
+``u(f) = w . f`` of the MORL literature, to be maximised. The reference-set indicators (IGD+,
+epsilon) compare a front with a reference front; lower values are better for all of them.
 """
 
 from __future__ import annotations
@@ -9,12 +11,28 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mo_metrics._validation import as_nonempty_points, as_points, as_weights
+from mo_metrics._validation import (
+    as_maximise,
+    as_nonempty_points,
+    as_points,
+    as_weights,
+    to_minimisation,
+)
 from mo_metrics.dominance import is_nondominated
 
-__all__ = ["cardinality", "expected_utility", "igd", "maximum_utility_loss", "sparsity"]
+__all__ = [
+    "cardinality",
+    "epsilon_additive",
+    "epsilon_multiplicative",
+    "expected_utility",
+    "igd",
+    "igd_plus",
+    "maximum_utility_loss",
+    "sparsity",
+]
 
-# Entries of the (reference point x front point) distance matrix computed at once in igd.
+# Entries of the (reference point x front point) matrices computed at once in igd, igd_plus and
+# the epsilon indicators (bounds their temporary arrays).
 _DISTANCE_BLOCK_ELEMENTS = 1 << 20
 
 
@@ -176,6 +194,209 @@ def igd(front: ArrayLike, /, reference_front: ArrayLike) -> float:
     return float(nearest.mean())
 
 
+def igd_plus(
+    front: ArrayLike, /, reference_front: ArrayLike, *, maximise: bool | ArrayLike = True
+) -> float:
+    r"""IGD+ (Ishibuchi et al., 2015): the mean over the reference points of the distance to the
+    front that counts only the objectives in which a front point is worse.
+
+    For maximised objectives
+
+    .. math::
+
+        \mathrm{IGD^+}(A, R) = \frac{1}{|R|} \sum_{r \in R} \min_{a \in A}
+            \sqrt{\sum_{j=1}^{m} \max(r_j - a_j, 0)^2}
+
+    (``max(a_j - r_j, 0)`` for minimised ones). Unlike :func:`igd` it is weakly Pareto
+    compliant: a front that weakly dominates another never has a larger IGD+.
+
+    Parameters
+    ----------
+    front : array_like, shape (n_points, n_objectives)
+        The approximation A; at least one point.
+    reference_front : array_like, shape (n_reference, n_objectives)
+        The reference set R (for example the true or best known front); at least one point.
+        This is moocore's ``ref`` argument: ``igd_plus(A, R)`` here is
+        ``moocore.igd_plus(A, ref=R, maximise=True)``.
+    maximise : bool or sequence of bool, default True
+        Whether objectives are maximised (the MORL convention; moocore minimises by default);
+        one bool for all objectives or one per objective.
+
+    Returns
+    -------
+    float
+        IGD+, >= 0; 0 exactly when every reference point is weakly dominated by a point of the
+        front. Lower is better.
+
+    Raises
+    ------
+    ValueError
+        If either set is empty, not 2-D or not finite, their numbers of objectives differ, or
+        ``maximise`` has the wrong length.
+
+    See Also
+    --------
+    igd : the plain (not Pareto-compliant) distance.
+
+    Examples
+    --------
+    Example 4 of Ishibuchi et al.: A is better than B in the Pareto sense, and IGD+ (unlike IGD)
+    says so. Here the objectives are minimised.
+
+    >>> from mo_metrics import igd, igd_plus
+    >>> R = [[10, 0], [6, 1], [2, 2], [1, 6], [0, 10]]
+    >>> A = [[4, 2], [3, 3], [2, 4]]
+    >>> B = [[8, 2], [4, 4], [2, 8]]
+    >>> round(igd_plus(A, R, maximise=False), 6), round(igd_plus(B, R, maximise=False), 6)
+    (1.482843, 2.260113)
+    >>> round(igd(A, R), 6), round(igd(B, R), 6)
+    (3.707092, 2.591483)
+    >>> igd_plus([[2, 2]], [[1, 2], [2, 1]])  # maximised: the front dominates both
+    0.0
+    """
+    F, R, flip = _front_and_reference(front, reference_front, maximise)
+    A = to_minimisation(F, flip)
+    B = to_minimisation(R, flip)
+    nearest = np.empty(len(B))
+    for lo, hi in _reference_blocks(len(B), len(A)):
+        worse = np.maximum(A[None, :, :] - B[lo:hi, None, :], 0.0)
+        nearest[lo:hi] = np.einsum("ijk,ijk->ij", worse, worse).min(axis=1)
+    return float(np.sqrt(nearest).mean())
+
+
+def epsilon_additive(
+    front: ArrayLike, /, reference_front: ArrayLike, *, maximise: bool | ArrayLike = True
+) -> float:
+    r"""Additive epsilon indicator (Zitzler et al., 2003): the smallest amount by which every
+    point of the front must be improved, in every objective, so that the front weakly dominates
+    the reference front.
+
+    For maximised objectives
+
+    .. math::
+
+        \varepsilon_+(A, R) = \max_{r \in R} \min_{a \in A} \max_{j} (r_j - a_j)
+
+    (``a_j - r_j`` for minimised ones), that is the smallest ε such that every reference point
+    is weakly dominated by some ``a + ε`` (``a - ε`` when minimising).
+
+    Parameters
+    ----------
+    front : array_like, shape (n_points, n_objectives)
+        The approximation A; at least one point.
+    reference_front : array_like, shape (n_reference, n_objectives)
+        The reference set R; at least one point. This is moocore's ``ref`` argument:
+        ``epsilon_additive(A, R)`` here is ``moocore.epsilon_additive(A, ref=R, maximise=True)``.
+    maximise : bool or sequence of bool, default True
+        Whether objectives are maximised (moocore minimises by default); one bool for all or
+        one per objective.
+
+    Returns
+    -------
+    float
+        ε, in objective units; lower is better. It is <= 0 exactly when the front already weakly
+        dominates every reference point, 0 when the reference front is a subset of the front,
+        and negative when the front is strictly better than needed in every objective.
+
+    Raises
+    ------
+    ValueError
+        As for :func:`igd_plus`.
+
+    See Also
+    --------
+    epsilon_multiplicative : the scale-free variant for positive objectives.
+
+    Examples
+    --------
+    >>> from mo_metrics import epsilon_additive
+    >>> epsilon_additive([[1, 3], [3, 1]], [[2, 2], [0, 4]])  # lift by 1 to cover both
+    1.0
+    >>> epsilon_additive([[2, 2]], [[1, 1]])  # already better by 1
+    -1.0
+    >>> epsilon_additive([[1, 3], [3, 1]], [[1, 3], [3, 1]], maximise=False)
+    0.0
+    """
+    F, R, flip = _front_and_reference(front, reference_front, maximise)
+    A = to_minimisation(F, flip)
+    B = to_minimisation(R, flip)
+    worst = -np.inf
+    for lo, hi in _reference_blocks(len(B), len(A)):
+        shortfall = (A[None, :, :] - B[lo:hi, None, :]).max(axis=2)
+        worst = max(worst, float(shortfall.min(axis=1).max()))
+    return worst
+
+
+def epsilon_multiplicative(
+    front: ArrayLike, /, reference_front: ArrayLike, *, maximise: bool | ArrayLike = True
+) -> float:
+    r"""Multiplicative epsilon indicator (Zitzler et al., 2003) for strictly positive objectives:
+    the smallest factor by which the front must be scaled so that it weakly dominates the
+    reference front.
+
+    For maximised objectives
+
+    .. math::
+
+        \varepsilon_\times(A, R) = \max_{r \in R} \min_{a \in A} \max_{j} \frac{r_j}{a_j}
+
+    (``a_j / r_j`` for minimised ones), that is the smallest ε such that every reference point
+    is weakly dominated by some ``ε a`` (``a / ε`` when minimising).
+
+    Parameters
+    ----------
+    front : array_like, shape (n_points, n_objectives)
+        The approximation A; at least one point, every value > 0.
+    reference_front : array_like, shape (n_reference, n_objectives)
+        The reference set R; at least one point, every value > 0. This is moocore's ``ref``
+        argument: ``epsilon_multiplicative(A, R)`` here is
+        ``moocore.epsilon_mult(A, ref=R, maximise=True)``.
+    maximise : bool or sequence of bool, default True
+        Whether objectives are maximised (moocore minimises by default); one bool for all or
+        one per objective.
+
+    Returns
+    -------
+    float
+        ε > 0, a ratio; lower is better. It is <= 1 exactly when the front already weakly
+        dominates every reference point, and 1 when the reference front is a subset of the
+        front.
+
+    Raises
+    ------
+    ValueError
+        As for :func:`igd_plus`, and if a value of either set is not strictly positive (the
+        ratio is meaningless across zero: shift the objectives first, or use
+        :func:`epsilon_additive`).
+
+    See Also
+    --------
+    epsilon_additive : the same idea in objective units, for any sign.
+
+    Examples
+    --------
+    >>> from mo_metrics import epsilon_multiplicative
+    >>> epsilon_multiplicative([[1, 4], [4, 1]], [[2, 2]])  # double either point
+    2.0
+    >>> epsilon_multiplicative([[1, 4], [4, 1]], [[2, 2]], maximise=False)
+    2.0
+    >>> epsilon_multiplicative([[4, 4]], [[2, 1]])
+    0.5
+    """
+    F, R, flip = _front_and_reference(front, reference_front, maximise)
+    _check_positive(F, "front")
+    _check_positive(R, "reference_front")
+    # max_j a_j / r_j (minimised) or r_j / a_j (maximised) as max_j A_j * B_j, one product per
+    # entry of the (reference x front x objective) array.
+    A = np.where(flip, 1.0 / F, F)
+    B = np.where(flip, R, 1.0 / R)
+    worst = 0.0
+    for lo, hi in _reference_blocks(len(B), len(A)):
+        ratios = (A[None, :, :] * B[lo:hi, None, :]).max(axis=2)
+        worst = max(worst, float(ratios.min(axis=1).max()))
+    return worst
+
+
 def cardinality(front: ArrayLike, /, *, maximise: bool | ArrayLike = True) -> int:
     """Number of distinct non-dominated points.
 
@@ -204,6 +425,30 @@ def cardinality(front: ArrayLike, /, *, maximise: bool | ArrayLike = True) -> in
     2
     """
     return int(np.count_nonzero(is_nondominated(front, maximise=maximise)))
+
+
+def _front_and_reference(
+    front: ArrayLike, reference_front: ArrayLike, maximise: bool | ArrayLike
+) -> tuple[np.ndarray, np.ndarray, bool | np.ndarray]:
+    F = as_nonempty_points(front, "front")
+    R = as_nonempty_points(reference_front, "reference_front", n_objectives=F.shape[1])
+    return F, R, as_maximise(maximise, F.shape[1])
+
+
+def _check_positive(arr: np.ndarray, name: str) -> None:
+    bad = np.argwhere(arr <= 0)
+    if len(bad):
+        row, col = (int(i) for i in bad[0])
+        raise ValueError(
+            f"{name} must contain only values > 0 (the multiplicative epsilon compares ratios);"
+            f" found {arr[row, col]} at index ({row}, {col})"
+        )
+
+
+def _reference_blocks(n_reference: int, n_front: int) -> list[tuple[int, int]]:
+    """Ranges of reference rows whose (reference x front x objective) arrays stay bounded."""
+    step = max(1, _DISTANCE_BLOCK_ELEMENTS // n_front)
+    return [(lo, min(lo + step, n_reference)) for lo in range(0, n_reference, step)]
 
 
 def _best_utilities(F: np.ndarray, W: np.ndarray) -> np.ndarray:
