@@ -22,10 +22,10 @@ Scheme:
    objective vectors measured when they were offspring (elitism as in NSGA-II: a survivor is not
    re-evaluated, which also saves N evaluations per generation).
 4. **Survival.** The next N parents are chosen from the 2N parents and offspring by
-   non-dominated sorting (:func:`nondominated_ranks`, fronts peeled with
-   ``mo_metrics.is_nondominated``) and, within the last front that fits only in part, by
-   descending crowding distance (:func:`crowding_distance`); remaining ties go to the earlier
-   individual, parents before offspring (:func:`nsga2_survivors`).
+   non-dominated sorting (:func:`nondominated_ranks`, that is ``mo_metrics.pareto_rank``) and,
+   within the last front that fits only in part, by descending crowding distance
+   (:func:`crowding_distance`); remaining ties go to the earlier individual, parents before
+   offspring (:func:`nsga2_survivors`).
 
 After every PPO iteration the N offspring are evaluated and offered to the Pareto archive, as for
 every algorithm here, so intermediate policies count too. One ``iterate()`` is one PPO iteration;
@@ -73,7 +73,8 @@ def nondominated_ranks(objectives: ArrayLike, /) -> NDArray[np.int64]:
     """Non-dominated sorting: the front index of every point (0 for the Pareto front).
 
     Objectives are maximised. Front k is the set of points non-dominated once fronts
-    0..k-1 are removed; identical points share a front.
+    0..k-1 are removed; identical points share a front. This is ``mo_metrics.pareto_rank``
+    behind pgmm's input check.
 
     Examples
     --------
@@ -81,15 +82,7 @@ def nondominated_ranks(objectives: ArrayLike, /) -> NDArray[np.int64]:
     array([0, 1, 0, 2, 0, 1])
     """
     points = finite_matrix(objectives, "objectives")
-    ranks = np.full(points.shape[0], -1, dtype=np.int64)
-    remaining = np.arange(points.shape[0])
-    front = 0
-    while remaining.size:
-        first = mo_metrics.is_nondominated(points[remaining], keep_duplicates=True)
-        ranks[remaining[first]] = front
-        remaining = remaining[~first]
-        front += 1
-    return ranks
+    return mo_metrics.pareto_rank(points, maximise=True).astype(np.int64, copy=False)
 
 
 def crowding_distance(objectives: ArrayLike, /) -> NDArray[np.float64]:
