@@ -74,6 +74,37 @@ def test_contributions_on_random_fronts(m, n):
     np.testing.assert_allclose(ours, theirs, rtol=RTOL, atol=RTOL * total)
 
 
+@pytest.mark.parametrize(("m", "n"), [(2, 200), (3, 200), (4, 60)])
+def test_contributions_on_raw_clouds(m, n):
+    # With dominated points, copies and points on the reference box's faces, ours is moocore's
+    # ignore_dominated=False (every point's own HV(P) - HV(P without p)).
+    rng = np.random.default_rng(450 + m)
+    front = sphere_front(rng, n // 2, m)
+    faces = rng.random(front.shape) < 0.2
+    clouds = [
+        (rng.integers(0, 6, size=(n, m)).astype(float), np.ones(m)),
+        (rng.permutation(np.concatenate([front, front[:10], 0.9 * front[: n // 3]])), np.zeros(m)),
+        # on the reference point, and on the faces of its box (one coordinate equal to ref's)
+        (np.concatenate([front, np.zeros((3, m)), np.where(faces, 0.0, front)]), np.zeros(m)),
+    ]
+    for points, ref in clouds:
+        ours = mo_metrics.hypervolume_contributions(points, ref=ref)
+        theirs = moocore.hv_contributions(points, ref=ref, maximise=True, ignore_dominated=False)
+        total = moocore.hypervolume(points, ref=ref, maximise=True)
+        np.testing.assert_allclose(ours, theirs, rtol=RTOL, atol=RTOL * total)
+
+
+@pytest.mark.parametrize("n", [1000, 3000])
+def test_3d_contributions_on_large_fronts(n):
+    rng = np.random.default_rng(n)
+    for points in (sphere_front(rng, n, 3), simplex_front(rng, n, 3)):
+        ref = -0.1 * rng.random(3)
+        ours = mo_metrics.hypervolume_contributions(points, ref=ref)
+        theirs = moocore.hv_contributions(points, ref=ref, maximise=True)
+        total = moocore.hypervolume(points, ref=ref, maximise=True)
+        np.testing.assert_allclose(ours, theirs, rtol=RTOL, atol=RTOL * total)
+
+
 @pytest.mark.parametrize(("m", "n"), [(2, 5000), (3, 3000), (4, 700), (5, 400)])
 @pytest.mark.parametrize("keep_duplicates", [False, True])
 def test_is_nondominated_on_clouds(m, n, keep_duplicates):

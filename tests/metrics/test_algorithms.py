@@ -99,6 +99,42 @@ def test_limit_set_contributions_are_leave_one_out(m, n):
         np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)
 
 
+@pytest.mark.parametrize("n", [1, 2, 7, 30, 60])
+def test_3d_contribution_sweep_is_leave_one_out(n):
+    # Raw sets: the sweep itself must handle dominated rows, copies (of a whole point or only of
+    # its projection) and ties in every coordinate.
+    for points, ref in minimised_sets(3, n, seed=n):
+        inside = points[(points < ref).all(axis=1)]
+        got = hv._contributions_3d(inside, ref)
+        np.testing.assert_allclose(got, leave_one_out(inside, ref), rtol=1e-10, atol=1e-12)
+
+
+@FAST
+@given(
+    hnp.arrays(
+        np.float64,
+        st.tuples(st.integers(1, 14), st.just(3)),
+        elements=st.sampled_from([-4.0, -3.0, -2.0, -1.5, -1.0]),
+    )
+)
+def test_3d_contribution_sweep_on_small_tied_sets(points):
+    ref = np.zeros(3)
+    expected = ls.limit_set_contributions(points, ref, np.arange(len(points)))
+    np.testing.assert_allclose(hv._contributions_3d(points, ref), expected, atol=1e-12)
+
+
+def test_3d_contribution_sweep_hides_and_trims():
+    # p = (0, 0, 0) alone owns [0, 2)^2 for z in [0, 1): 4. From z = 1, q = (1, 1, 1) hides in
+    # p's box and covers [1, 2)^2: 3 per unit of z. From z = 2, the new neighbour r = (1.5, -1, 2)
+    # cuts p's box to x < 1.5, where q still covers [1, 1.5) x [1, 2): 3 - 0.5 for two units.
+    # r owns [1.5, 2) x [-1, 0) for those two units; q (dominated by p) owns nothing.
+    points = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [1.5, -1.0, 2.0]])
+    ref = np.array([2.0, 2.0, 4.0])
+    expected = [4.0 + 3.0 + 2.5 * 2, 0.0, 0.5 * 2]
+    np.testing.assert_allclose(hv._contributions_3d(points, ref), expected)
+    np.testing.assert_allclose(leave_one_out(points, ref), expected)
+
+
 @pytest.mark.parametrize("m", [4, 5])
 def test_blocks_pruning_and_wide_ranks_change_nothing(m, monkeypatch):
     points, ref = minimised_sets(m, 40, seed=m)[0]

@@ -13,13 +13,15 @@ every objective are kept. The algorithm depends on the number of objectives m:
   the limit sets of fronts tiny (see :mod:`mo_metrics._limit_sets`). O(n^2) pairs at the top
   level; the deeper levels depend on the data, exponentially in m in the worst case.
 
-Exclusive contributions for m >= 3 use the same machinery: each point's box against the limit
-set of all other points, every point at once.
+Exclusive contributions in 3-D are one sweep over z that keeps, besides the staircase, the part
+of each staircase point's box that other points cover (O(n log n) on fronts); for m >= 4 they
+use the limit-set machinery: each point's box against the limit set of all other points, every
+point at once.
 """
 
 from __future__ import annotations
 
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -132,10 +134,12 @@ def hypervolume_contributions(
     definition requires (moocore's ``hv_contributions`` ignores dominated points by default;
     on a front both agree).
 
-    O(n log n) for m <= 2 (a vectorised formula over the sorted front). For m >= 3 each
-    contribution is the point's box minus the hypervolume of its limit set ``max(q, p)`` over
-    the other points, computed for all points at once (O(n^2) pairs, then tiny limit sets on
-    typical fronts), free of the cancellation in ``hypervolume(P) - hypervolume(P without p)``.
+    O(n log n) for m <= 2 (a vectorised formula over the sorted front). For m = 3 a sweep over
+    the third objective accumulates each point's exclusive area slab by slab, O(n log n) on
+    fronts. For m >= 4 each contribution is the point's box minus the hypervolume of its limit
+    set ``max(q, p)`` over the other points, computed for all points at once (O(n^2) pairs,
+    then tiny limit sets on typical fronts). None of them subtracts ``hypervolume(P) -
+    hypervolume(P without p)``, so small contributions keep their precision.
 
     Examples
     --------
@@ -151,6 +155,9 @@ def hypervolume_contributions(
     if len(inside) == 0:
         return contributions
     Y = X[inside]
+    if X.shape[1] == 3:  # the sweep copes with dominated rows and copies itself
+        contributions[inside] = _contributions_3d(Y, r)
+        return contributions
     every = nondominated_mask(Y, keep_duplicates=True)
     every_rows = np.flatnonzero(every)
     has_copy, later_copy = duplicated_rows(Y[every_rows])
@@ -291,6 +298,162 @@ def _hv_dense(X: np.ndarray, ref: np.ndarray) -> float:
     for j in range(d - 1, -1, -1):
         heights = heights @ _steps(coords[:, j], ref[j])
     return float(heights)
+
+
+# Marks a staircase point whose projection has an identical copy among the swept points: the
+# copy covers its whole exclusive area from then on.
+_SHARED: list[float] = []
+
+
+def _contributions_3d(X: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Exclusive contribution of every row of a 3-D minimisation set (rows strictly below
+    ``ref``; dominated rows and copies allowed, they get 0).
+
+    A sweep upwards in z keeps the 2-D staircase of (x, y) as in :func:`_hv3d`. In the slab
+    above the last swept z, a staircase point p exclusively owns the box between its
+    neighbours, [x_p, x_right) x [y_p, y_left), minus whatever the other swept points cover in
+    it; those are points whose projection only p dominates (a point dominated by two staircase
+    points lies outside the box), kept per p as a "hidden" staircase: the steps p removed when
+    it arrived, later arrivals that land in the box, both trimmed when a new neighbour shrinks
+    it. Each arrival changes the exclusive areas of at most the new point, its two neighbours
+    and the points it covers, so every area is a piecewise constant function of z whose pieces
+    are summed as they end. O(n log n) on fronts, plus the hidden staircases' lengths.
+    """
+    n = len(X)
+    order = np.argsort(X[:, 2], kind="stable")
+    S = X[order]
+    rx, ry, rz = ref.tolist()
+    inf = float("inf")
+    sx = [-inf, rx]
+    sy = [ry, -inf]
+    sid = [n, n]  # the sentinels share record n, marked shared so that it is never updated
+    hx: list[list[float] | None] = [None] * (n + 1)
+    hy: list[list[float] | None] = [None] * (n + 1)
+    hx[n] = _SHARED
+    area = [0.0] * (n + 1)  # current exclusive area of each staircase point
+    since = [0.0] * (n + 1)  # the z from which it holds
+    total = [0.0] * (n + 1)
+    find = bisect_right
+    insert_x, insert_y, insert_id = sx.insert, sy.insert, sid.insert  # the hot loop
+    k = -1
+    for x, y, z in zip(S[:, 0].tolist(), S[:, 1].tolist(), S[:, 2].tolist(), strict=True):
+        k += 1
+        pos = find(sx, x)
+        top = sy[pos - 1]
+        if top <= y:
+            # Weakly dominated by staircase point j = pos - 1: p owns nothing, but it may cover
+            # part of j's box.
+            j = pos - 1
+            if sy[j - 1] <= y:
+                continue  # dominated by j - 1 as well: outside j's box
+            i = sid[j]
+            Hx = hx[i]
+            if Hx is _SHARED:
+                continue
+            if sx[j] == x and top == y:  # a copy of j's projection
+                total[i] += area[i] * (z - since[i])
+                area[i] = 0.0
+                hx[i] = _SHARED
+                continue
+            if Hx is None:
+                Hx = hx[i] = [x]
+                Hy = hy[i] = [y]
+            else:
+                Hy = hy[i]
+                assert Hy is not None
+                p = find(Hx, x)
+                if p and Hy[p - 1] <= y:
+                    continue  # covered by a point already hidden under j
+                start = p - 1 if p and Hx[p - 1] == x else p
+                end = p
+                while end < len(Hx) and Hy[end] >= y:
+                    end += 1
+                Hx[start:end] = [x]
+                Hy[start:end] = [y]
+            total[i] += area[i] * (z - since[i])
+            since[i] = z
+            area[i] = _uncovered(sx[j], top, sx[pos], sy[j - 1], Hx, Hy)
+            continue
+        if sy[pos] < y and sx[pos - 1] != x:  # covers no step: the common case, kept short
+            insert_x(pos, x)
+            insert_y(pos, y)
+            insert_id(pos, k)
+            since[k] = z
+            area[k] = (sx[pos + 1] - x) * (top - y)
+            start = pos
+        else:
+            if sx[pos - 1] == x:  # same x, higher y: covered too
+                start = pos - 1
+                top = sy[pos - 2]
+            else:
+                start = pos
+            end = pos
+            while sy[end] >= y:
+                end += 1
+            for i in sid[start:end]:  # covered steps end, and hide under p
+                total[i] += area[i] * (z - since[i])
+            Hx = sx[start:end]
+            Hy = sy[start:end]
+            sx[start:end] = [x]
+            sy[start:end] = [y]
+            sid[start:end] = [k]
+            hx[k] = Hx
+            hy[k] = Hy
+            since[k] = z
+            area[k] = _uncovered(x, y, sx[start + 1], top, Hx, Hy)
+        # The left neighbour's box now ends at x, the right one's at y.
+        i = sid[start - 1]
+        H = hx[i]
+        if H is not _SHARED:
+            total[i] += area[i] * (z - since[i])
+            since[i] = z
+            left = sx[start - 1]
+            if H is not None:
+                G = hy[i]
+                assert G is not None
+                cut = bisect_left(H, x)
+                del H[cut:], G[cut:]
+                if not H:
+                    H = hx[i] = None
+            if H is None:
+                area[i] = (x - left) * (sy[start - 2] - top)
+            else:
+                area[i] = _uncovered(left, top, x, sy[start - 2], H, G)
+        i = sid[start + 1]
+        H = hx[i]
+        if H is not _SHARED:
+            total[i] += area[i] * (z - since[i])
+            since[i] = z
+            below = sy[start + 1]
+            if H is not None:
+                G = hy[i]
+                assert G is not None
+                cut = 0
+                while cut < len(G) and G[cut] >= y:
+                    cut += 1
+                del H[:cut], G[:cut]
+                if not H:
+                    H = hx[i] = None
+            if H is None:
+                area[i] = (sx[start + 2] - sx[start + 1]) * (y - below)
+            else:
+                area[i] = _uncovered(sx[start + 1], below, sx[start + 2], y, H, G)
+    for i in sid[1:-1]:
+        total[i] += area[i] * (rz - since[i])
+    contributions = np.empty(n)
+    contributions[order] = total[:n]
+    return contributions
+
+
+def _uncovered(
+    x0: float, y0: float, x1: float, y1: float, Hx: list[float], Hy: list[float]
+) -> float:
+    """Area of the box [x0, x1) x [y0, y1) below the staircase (Hx ascending, Hy descending) of
+    points inside it, summed strip by strip (no subtraction of nearly equal areas)."""
+    area = (Hx[0] - x0) * (y1 - y0)
+    for t in range(len(Hx) - 1):
+        area += (Hx[t + 1] - Hx[t]) * (Hy[t] - y0)
+    return area + (x1 - Hx[-1]) * (Hy[-1] - y0)
 
 
 def _front_contributions(
