@@ -213,7 +213,7 @@ def test_reference_indicators_handle_many_points_in_blocks():
         epsilon_multiplicative(front[:300], reference[:200]),
     )
     np.testing.assert_allclose(got, expected, rtol=1e-12)
-    # Blocked (1500 front points: ~700 reference rows per block) equals one block of all.
+    # 900 reference rows against 1500 front points span several blocks: same as one matrix.
     short = np.maximum(reference[:, None, :] - front[None], 0.0)
     assert igd_plus(front, reference) == pytest.approx(
         np.sqrt((short**2).sum(axis=2)).min(axis=1).mean(), rel=1e-12

@@ -8,6 +8,8 @@ epsilon) compare a front with a reference front; lower values are better for all
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -32,8 +34,8 @@ __all__ = [
 ]
 
 # Entries of the (reference point x front point) matrices computed at once in igd, igd_plus and
-# the epsilon indicators (bounds their temporary arrays).
-_DISTANCE_BLOCK_ELEMENTS = 1 << 20
+# the epsilon indicators: bounds their temporary arrays (two of this many floats).
+_DISTANCE_BLOCK_ELEMENTS = 1 << 18
 
 
 def sparsity(points: ArrayLike, /) -> float:
@@ -186,12 +188,8 @@ def igd(front: ArrayLike, /, reference_front: ArrayLike) -> float:
     """
     F = as_nonempty_points(front, "front")
     R = as_nonempty_points(reference_front, "reference_front", n_objectives=F.shape[1])
-    nearest = np.empty(len(R))
-    step = max(1, _DISTANCE_BLOCK_ELEMENTS // len(F))
-    for lo in range(0, len(R), step):
-        diff = R[lo : lo + step, None, :] - F[None, :, :]
-        nearest[lo : lo + step] = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff).min(axis=1))
-    return float(nearest.mean())
+    nearest = _nearest(F, R, _sum_of_squares)
+    return float(np.sqrt(nearest).mean())
 
 
 def igd_plus(
@@ -256,11 +254,7 @@ def igd_plus(
     """
     F, R, flip = _front_and_reference(front, reference_front, maximise)
     A = to_minimisation(F, flip)
-    B = to_minimisation(R, flip)
-    nearest = np.empty(len(B))
-    for lo, hi in _reference_blocks(len(B), len(A)):
-        worse = np.maximum(A[None, :, :] - B[lo:hi, None, :], 0.0)
-        nearest[lo:hi] = np.einsum("ijk,ijk->ij", worse, worse).min(axis=1)
+    nearest = _nearest(A, to_minimisation(R, flip), _sum_of_squared_shortfalls)
     return float(np.sqrt(nearest).mean())
 
 
@@ -318,13 +312,8 @@ def epsilon_additive(
     0.0
     """
     F, R, flip = _front_and_reference(front, reference_front, maximise)
-    A = to_minimisation(F, flip)
-    B = to_minimisation(R, flip)
-    worst = -np.inf
-    for lo, hi in _reference_blocks(len(B), len(A)):
-        shortfall = (A[None, :, :] - B[lo:hi, None, :]).max(axis=2)
-        worst = max(worst, float(shortfall.min(axis=1).max()))
-    return worst
+    nearest = _nearest(to_minimisation(F, flip), to_minimisation(R, flip), _largest)
+    return float(nearest.max())
 
 
 def epsilon_multiplicative(
@@ -386,15 +375,11 @@ def epsilon_multiplicative(
     F, R, flip = _front_and_reference(front, reference_front, maximise)
     _check_positive(F, "front")
     _check_positive(R, "reference_front")
-    # max_j a_j / r_j (minimised) or r_j / a_j (maximised) as max_j A_j * B_j, one product per
-    # entry of the (reference x front x objective) array.
+    # max_j a_j / r_j (minimised) or r_j / a_j (maximised) as max_j A_j * B_j.
     A = np.where(flip, 1.0 / F, F)
     B = np.where(flip, R, 1.0 / R)
-    worst = 0.0
-    for lo, hi in _reference_blocks(len(B), len(A)):
-        ratios = (A[None, :, :] * B[lo:hi, None, :]).max(axis=2)
-        worst = max(worst, float(ratios.min(axis=1).max()))
-    return worst
+    nearest = _nearest(A, B, _largest, pair=np.multiply)
+    return float(nearest.max())
 
 
 def cardinality(front: ArrayLike, /, *, maximise: bool | ArrayLike = True) -> int:
@@ -445,10 +430,48 @@ def _check_positive(arr: np.ndarray, name: str) -> None:
         )
 
 
-def _reference_blocks(n_reference: int, n_front: int) -> list[tuple[int, int]]:
-    """Ranges of reference rows whose (reference x front x objective) arrays stay bounded."""
+# The reference-set indicators are minima over the front, for each reference point, of terms
+# accumulated one objective at a time over whole (reference x front) slices: numpy reduces 2-D
+# slices far faster than a (reference, front, objective) array over its short last axis. Each
+# fold takes the running total (None before the first objective) and this objective's slice,
+# which it may overwrite.
+Fold = Callable[[np.ndarray | None, np.ndarray], np.ndarray]
+
+
+def _sum_of_squares(total: np.ndarray | None, diff: np.ndarray) -> np.ndarray:
+    np.multiply(diff, diff, out=diff)
+    return diff.copy() if total is None else np.add(total, diff, out=total)
+
+
+def _sum_of_squared_shortfalls(total: np.ndarray | None, diff: np.ndarray) -> np.ndarray:
+    np.maximum(diff, 0.0, out=diff)
+    return _sum_of_squares(total, diff)
+
+
+def _largest(total: np.ndarray | None, term: np.ndarray) -> np.ndarray:
+    return term.copy() if total is None else np.maximum(total, term, out=total)
+
+
+def _nearest(
+    A: np.ndarray, B: np.ndarray, fold: Fold, *, pair: np.ufunc = np.subtract
+) -> np.ndarray:
+    """For each row b of B, the minimum over the rows a of A of ``fold`` accumulated over the
+    objectives j of ``pair(a_j, b_j)``."""
+    n_front, m = A.shape
+    columns = [np.ascontiguousarray(A[:, j]) for j in range(m)]
+    nearest = np.empty(len(B))
     step = max(1, _DISTANCE_BLOCK_ELEMENTS // n_front)
-    return [(lo, min(lo + step, n_reference)) for lo in range(0, n_reference, step)]
+    scratch = np.empty((min(step, len(B)), n_front))
+    for lo in range(0, len(B), step):
+        rows = B[lo : lo + step]
+        work = scratch[: len(rows)]
+        total = None
+        for j in range(m):
+            pair(columns[j], rows[:, j, None], out=work)
+            total = fold(total, work)
+        assert total is not None
+        nearest[lo : lo + len(rows)] = total.min(axis=1)
+    return nearest
 
 
 def _best_utilities(F: np.ndarray, W: np.ndarray) -> np.ndarray:
