@@ -390,17 +390,23 @@ def _contributions_3d(X: np.ndarray, ref: np.ndarray) -> np.ndarray:
             end = pos
             while sy[end] >= y:
                 end += 1
-            for i in sid[start:end]:  # covered steps end, and hide under p
-                total[i] += area[i] * (z - since[i])
             Hx = sx[start:end]
             Hy = sy[start:end]
+            if end - start == 1:  # one covered step, the usual case on fronts: inlined
+                i = sid[start]
+                total[i] += area[i] * (z - since[i])
+                h = Hx[0]
+                area[k] = (h - x) * (top - y) + (sx[end] - h) * (Hy[0] - y)
+            else:
+                for i in sid[start:end]:  # covered steps end, and hide under p
+                    total[i] += area[i] * (z - since[i])
+                area[k] = _uncovered(x, y, sx[end], top, Hx, Hy)
             sx[start:end] = [x]
             sy[start:end] = [y]
             sid[start:end] = [k]
             hx[k] = Hx
             hy[k] = Hy
             since[k] = z
-            area[k] = _uncovered(x, y, sx[start + 1], top, Hx, Hy)
         # The left neighbour's box now ends at x, the right one's at y.
         i = sid[start - 1]
         H = hx[i]
