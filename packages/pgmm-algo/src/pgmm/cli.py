@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import sys
 import time
@@ -24,10 +25,10 @@ from pgmm.algorithms import algorithm_names, config_class
 from pgmm.config import (
     PPOConfig,
     RunConfig,
-    config_from_mapping,
     config_to_dict,
     parse_field_text,
 )
+from pgmm.protocol import PRESETS, merge_tables, preset
 
 if typing.TYPE_CHECKING:
     from pgmm.trainer import Settings
@@ -103,7 +104,34 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument(
         "--quiet", action="store_true", help="one log line per iteration, no progress bar"
     )
-    p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard scalars")
+    board = p.add_mutually_exclusive_group()
+    board.add_argument(
+        "--tensorboard",
+        nargs="?",
+        const=True,
+        default=None,
+        metavar="DIR",
+        help="write TensorBoard scalars to DIR (no DIR: RUN/tensorboard); by default they go to "
+        "RUN/tensorboard when tensorboard is installed",
+    )
+    board.add_argument(
+        "--no-tensorboard",
+        dest="tensorboard",
+        action="store_false",
+        default=None,
+        help="no TensorBoard logs",
+    )
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="the settings of a named protocol for --env (e.g. paper: PGMORL's per-environment "
+        "settings and budget); --config and the options below win over it",
+    )
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the resolved configuration as JSON (as config.json records it) and exit",
+    )
     for section, cls in (
         ("run", RunConfig),
         ("ppo", PPOConfig),
@@ -138,11 +166,19 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="PNG file (default: RUN/front.png)")
     p.set_defaults(handler=_cmd_plot)
 
+    _add_render_parsers(sub)
+
     p = sub.add_parser(
         "bench",
         help="rerun the paper's comparison grid: Table I, Fig. 4 fronts, Fig. 5 adaptation",
     )
-    p.add_argument("--preset", choices=("paper", "quick"), help="a named grid (options below win)")
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="a named grid: "
+        + "; ".join(f"{name}: {p.description}" for name, p in sorted(PRESETS.items()))
+        + " (options below win)",
+    )
     p.add_argument("--envs", help="comma-separated environment ids")
     p.add_argument("--algos", help=f"comma-separated algorithms ({', '.join(algorithm_names())})")
     p.add_argument("--seeds", type=int, help="seeds per (env, algo): 0..N-1")
@@ -151,13 +187,170 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="benchmark folder (resumable)")
     p.add_argument("--jobs", type=int, default=1, help="runs in parallel (default: 1)")
     p.add_argument(
+        "--budget-includes-evaluation",
+        action="store_true",
+        default=None,
+        help="every run stops when its learning plus evaluation steps reach its budget",
+    )
+    p.add_argument(
         "--adaptation", action="store_true", help="also make Fig. 5 (adaptation_<env>.png)"
+    )
+    p.add_argument(
+        "--table-only",
+        action="store_true",
+        help="run nothing: rebuild the table and figures from the finished runs in --out",
     )
     p.set_defaults(handler=_cmd_bench)
 
     p = sub.add_parser("envs", help="list the multi-objective environments")
     p.set_defaults(handler=_cmd_envs)
     return parser
+
+
+def _add_render_parsers(sub: Any) -> None:
+    p = sub.add_parser(
+        "render",
+        help="video of archived policies acting (deterministic episodes, captioned)",
+        description="Record deterministic episodes of a run's archived policies into a GIF or "
+        "an mp4 (mp4 needs the video extra: pip install 'pgmm-algo[video]'). Default: 5 "
+        "policies spread along the front, side by side. Headless: MUJOCO_GL=egl (the default).",
+    )
+    p.add_argument("run", type=Path, metavar="RUN")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--policy", help="archive ids to show, comma-separated (e.g. 12,40)")
+    which.add_argument(
+        "--weights",
+        action="append",
+        help="show the archived policy trained for the nearest preference, e.g. 0.3,0.7 "
+        "(repeat for several)",
+    )
+    p.add_argument(
+        "--count", type=int, default=5, help="policies spread along the front (default: 5)"
+    )
+    p.add_argument("--episodes", type=int, default=1, help="episodes per policy (default: 1)")
+    p.add_argument(
+        "--layout",
+        choices=("side-by-side", "sequence"),
+        default="side-by-side",
+        help="all policies at once in a grid (default) or one after another",
+    )
+    p.add_argument("--columns", type=int, help="grid columns (default: up to 5 in one row)")
+    p.add_argument("--size", default="256x192", help="picture size WxH (default: 256x192)")
+    p.add_argument(
+        "--every", type=int, help="a frame every N env steps (default: real time, <= 25 fps)"
+    )
+    p.add_argument("--max-steps", type=int, help="cut episodes to N steps (default: whole)")
+    p.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
+    p.add_argument(
+        "--camera", default="track", help="model camera (default: track, following the robot)"
+    )
+    p.add_argument("--shadows", action="store_true", help="draw shadows (slow in software GL)")
+    p.add_argument("--out", type=Path, required=True, help="FILE.mp4 or FILE.gif")
+    p.set_defaults(handler=_cmd_render)
+
+    p = sub.add_parser(
+        "report",
+        help="one self-contained HTML page of a run (or of a bench folder)",
+        description="Write an HTML file with everything embedded (opens from disk, offline): "
+        "for a run, the labelled front, animations of policies spread along it, H and S over "
+        "learning steps and the table of front policies; for a `pgmm bench` folder, the table "
+        "with ranks and the fronts of every environment.",
+    )
+    p.add_argument("run", type=Path, metavar="RUN", help="run folder or bench folder")
+    p.add_argument("--out", type=Path, help="HTML file (default: RUN/report.html)")
+    p.add_argument(
+        "--animations", type=int, default=5, help="policies to animate (default: 5; 0: none)"
+    )
+    p.add_argument(
+        "--animation-steps", type=int, default=150, help="env steps per animation (default: 150)"
+    )
+    p.add_argument(
+        "--animation-size", default="240x180", help="animation size WxH (default: 240x180)"
+    )
+    p.set_defaults(handler=_cmd_report)
+
+
+def _parse_size(text: str, option: str) -> tuple[int, int]:
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise CLIError(f"{option}: expected WIDTHxHEIGHT such as 256x192, got {text!r}") from None
+    if width <= 0 or height <= 0:
+        raise CLIError(f"{option}: expected positive sizes, got {text!r}")
+    return width, height
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from pgmm.envs import reward_dim_of
+    from pgmm.render import render_run, use_headless_gl
+    from pgmm.runs import RunFolder
+    from pgmm.trainer import Settings
+
+    use_headless_gl()
+    run = RunFolder.open(args.run)
+    settings = Settings.from_dict(run.config())
+    ids = weights = None
+    if args.policy is not None:
+        try:
+            ids = [int(part) for part in args.policy.split(",") if part.strip()]
+        except ValueError:
+            raise CLIError(f"--policy: expected comma-separated ids, got {args.policy!r}") from None
+    if args.weights is not None:
+        m = reward_dim_of(settings.run.env_id)
+        weights = [_parse_weights(text, m) for text in args.weights]
+    for option, value in (("--count", args.count), ("--episodes", args.episodes)):
+        if value <= 0:
+            raise CLIError(f"{option}: expected a positive number, got {value}")
+    width, height = _parse_size(args.size, "--size")
+    result = render_run(
+        run,
+        args.out,
+        ids=ids,
+        weights=weights,
+        count=args.count,
+        episodes=args.episodes,
+        layout=args.layout,
+        columns=args.columns,
+        width=width,
+        height=height,
+        every=args.every,
+        max_steps=args.max_steps,
+        seed=args.seed,
+        camera=args.camera or None,
+        shadows=args.shadows,
+    )
+    names = _objective_names(settings.run.env_id)
+    for clip in result.clips:
+        returns = clip.returns.mean(axis=0)
+        print(
+            f"#{clip.entry_id} ω=({', '.join(f'{w:.3f}' for w in clip.preference)}): "
+            + ", ".join(f"{n} {f:.2f}" for n, f in zip(names, returns, strict=True))
+            + f" over {', '.join(str(n) for n in clip.lengths)} steps"
+        )
+    w, h = result.size
+    print(f"wrote {args.out} ({result.frames} frames, {w}x{h}, {result.fps:.3g} fps)")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from pgmm.render import use_headless_gl
+    from pgmm.report import write_report
+
+    use_headless_gl()
+    if args.animations < 0:
+        raise CLIError(f"--animations: expected a non-negative number, got {args.animations}")
+    if args.animation_steps <= 0:
+        raise CLIError(f"--animation-steps: expected a positive number, got {args.animation_steps}")
+    out = args.out or args.run / "report.html"
+    path = write_report(
+        args.run,
+        out,
+        animations=args.animations,
+        animation_steps=args.animation_steps,
+        animation_size=_parse_size(args.animation_size, "--animation-size"),
+    )
+    print(f"wrote {path}")
+    return 0
 
 
 def _add_config_options(group: Any, cls: type, section: str) -> None:
@@ -186,27 +379,27 @@ def _add_config_options(group: Any, cls: type, section: str) -> None:
 
 
 def _settings_from_args(args: argparse.Namespace) -> Settings:
-    from pgmm.trainer import Settings
+    """Defaults < the preset (for the chosen env) < the --config file < command-line options."""
+    from pgmm.trainer import settings_from_tables
 
     algo = args.algo or "pg-meta-morl"
-    algorithm_class = config_class(algo)
-    tables: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
+    toml: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
     if args.config is not None:
-        tables = _read_toml(args.config, tables)
-    classes = {"run": RunConfig, "ppo": PPOConfig, "algorithm": algorithm_class}
+        toml = _read_toml(args.config, toml)
+    classes = {"run": RunConfig, "ppo": PPOConfig, "algorithm": config_class(algo)}
+    given: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
     for key, value in vars(args).items():
         if "." in key:
             section, name = key.split(".", 1)
             if isinstance(value, bool):
-                tables[section][name] = value
+                given[section][name] = value
             else:
-                tables[section][name] = parse_field_text(classes[section], name, value)
-    return Settings(
-        algo=algo,
-        run=config_from_mapping(RunConfig, tables["run"], where="[run]"),
-        ppo=config_from_mapping(PPOConfig, tables["ppo"], where="[ppo]"),
-        algorithm=config_from_mapping(algorithm_class, tables["algorithm"], where="[algorithm]"),
-    )
+                given[section][name] = parse_field_text(classes[section], name, value)
+    layers = [toml, given]
+    if args.preset is not None:
+        env_id = given["run"].get("env_id") or toml["run"].get("env_id") or RunConfig().env_id
+        layers.insert(0, preset(args.preset).values(str(env_id), algo))
+    return settings_from_tables(algo, merge_tables(*layers))
 
 
 def _read_toml(path: Path, tables: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -229,6 +422,7 @@ def _read_toml(path: Path, tables: dict[str, dict[str, Any]]) -> dict[str, dict[
 def _cmd_train(args: argparse.Namespace) -> int:
     from pgmm.runs import RunFolder
     from pgmm.trainer import Settings, front_table, replace_total_steps, train
+    from pgmm.workbench import env_kwargs
 
     progress = "log" if args.quiet else "bar"
     if args.resume is not None:
@@ -239,9 +433,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
             for key in vars(args)
             if "." in key and key != "run.total_steps"
         )
-        if changed or args.config is not None or args.algo is not None:
+        if changed or args.config is not None or args.algo is not None or args.preset:
             given = changed + (["--config"] if args.config is not None else [])
             given += ["--algo"] if args.algo is not None else []
+            given += ["--preset"] if args.preset is not None else []
             raise CLIError(
                 f"--resume: a run continues with the settings it was created with; only "
                 f"--total-steps may change (got {', '.join(given)})"
@@ -249,9 +444,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
         if hasattr(args, "run.total_steps"):
             steps = parse_field_text(RunConfig, "total_steps", getattr(args, "run.total_steps"))
             settings = replace_total_steps(settings, steps)
+        if args.dry_run:
+            print(json.dumps({"config": settings.resolved().to_dict()}, indent=2, sort_keys=True))
+            return 0
         out = args.resume
     else:
         settings = _settings_from_args(args)
+        if args.dry_run:
+            _check_env(settings.run.env_id)
+            resolved = settings.resolved()
+            env_kwargs(resolved.run)  # refuses options the env does not have
+            print(json.dumps({"config": resolved.to_dict()}, indent=2, sort_keys=True))
+            return 0
         out = args.out or Path("runs") / (
             f"{settings.run.env_id}-s{settings.run.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         )
@@ -398,6 +602,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     ppo = {}
     if args.steps_per_task is not None:
         ppo["steps_per_task"] = parse_field_text(PPOConfig, "steps_per_task", args.steps_per_task)
+    run = {}
+    if args.budget_includes_evaluation:
+        run["budget_includes_evaluation"] = True
     plan = make_plan(
         preset=args.preset,
         envs=_split(args.envs),
@@ -405,8 +612,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         seeds=args.seeds,
         total_steps=total,
         ppo_overrides=ppo,
+        run_overrides=run,
     )
-    markdown = run_bench(plan, args.out, jobs=args.jobs, adaptation=args.adaptation)
+    markdown = run_bench(
+        plan, args.out, jobs=args.jobs, adaptation=args.adaptation, table_only=args.table_only
+    )
     print(markdown)
     print(f"wrote {args.out / 'table.md'}, {args.out / 'table.csv'} and the figures")
     return 0
