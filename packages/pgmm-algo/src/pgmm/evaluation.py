@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pgmm.nets import _NORM_EPS
+from pgmm.normalization import NORM_EPS
 
 if TYPE_CHECKING:
     from gymnasium.vector import VectorEnv
@@ -150,7 +150,7 @@ class _DeterministicActor:
         self.policy = policy
         k, d = policy.num_policies, policy.obs_dim
         self.mean = policy.obs_mean.numpy()[:, None]
-        self.std = np.sqrt(policy.obs_var.numpy() + _NORM_EPS)[:, None]
+        self.std = np.sqrt(policy.obs_var.numpy() + NORM_EPS)[:, None]
         self.clip = policy.obs_clip
         self.x64 = np.empty((k, e, d))
         self.x32 = np.empty((k, e, d), dtype=np.float32)

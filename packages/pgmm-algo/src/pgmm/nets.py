@@ -32,16 +32,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from pgmm.ppo import merge_moments_
+from pgmm.normalization import NORM_EPS, merge_moments_
 
 if TYPE_CHECKING:
     from pgmm.config import PPOConfig
 
 __all__ = ["StackedPolicy"]
 
-_NORM_EPS = 1e-8  # added to variances before the square root, as gym/baselines do
 _INITIAL_COUNT = 1e-4  # pseudo-count of the initial moments (mean 0, var 1), as baselines
-_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _BUFFERS = ("obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_count")
 
 
@@ -301,7 +300,7 @@ class StackedPolicy(nn.Module):
         obs = self._check_obs(obs)
         if not self.normalize_obs:
             return obs.to(torch.float32)
-        x = (obs - self.obs_mean[:, None]) / torch.sqrt(self.obs_var + _NORM_EPS)[:, None]
+        x = (obs - self.obs_mean[:, None]) / torch.sqrt(self.obs_var + NORM_EPS)[:, None]
         if self.obs_clip is not None:
             x = x.clamp_(-self.obs_clip, self.obs_clip)
         return x.to(torch.float32)
@@ -340,7 +339,7 @@ class StackedPolicy(nn.Module):
         x = self._normalize_numpy(obs)
         mean, values = (a.copy() for a in self.forward_numpy(x))
         log_std = self._np_log_std
-        log_norm = (log_std.sum(-1) + np.float32(self._act_dim * _LOG_SQRT_2PI))[:, None]
+        log_norm = (log_std.sum(-1) + np.float32(self._act_dim * LOG_SQRT_2PI))[:, None]
         if deterministic:
             return mean, np.repeat(-log_norm, mean.shape[1], axis=1), values
         if rng is None:
@@ -389,7 +388,7 @@ class StackedPolicy(nn.Module):
         if not self.normalize_obs:
             return obs.astype(np.float32)
         mean, var = self.obs_mean.numpy(), self.obs_var.numpy()
-        x = (obs - mean[:, None]) / np.sqrt(var + _NORM_EPS)[:, None]
+        x = (obs - mean[:, None]) / np.sqrt(var + NORM_EPS)[:, None]
         if self.obs_clip is not None:
             np.clip(x, -self.obs_clip, self.obs_clip, out=x)
         return x.astype(np.float32)
@@ -411,10 +410,8 @@ class StackedPolicy(nn.Module):
         log_std = self.log_std
         z = (actions - mean) * torch.exp(-log_std)[:, None]
         log_std_sum = log_std.sum(-1)
-        log_prob = (
-            -0.5 * z.square().sum(-1) - (log_std_sum + self._act_dim * _LOG_SQRT_2PI)[:, None]
-        )
-        entropy = log_std_sum + self._act_dim * (0.5 + _LOG_SQRT_2PI)
+        log_prob = -0.5 * z.square().sum(-1) - (log_std_sum + self._act_dim * LOG_SQRT_2PI)[:, None]
+        entropy = log_std_sum + self._act_dim * (0.5 + LOG_SQRT_2PI)
         return log_prob, entropy[:, None].expand(log_prob.shape), _mlp(x, self._critic_layers)
 
     def train_forward(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[Any, ...]]:

@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pgmm.nets import _LOG_SQRT_2PI, _NORM_EPS
+from pgmm.nets import LOG_SQRT_2PI
+from pgmm.normalization import NORM_EPS
 
 if TYPE_CHECKING:
     from gymnasium.vector import VectorEnv
@@ -355,7 +356,7 @@ class RolloutCollector:
         def batch_major(x: np.ndarray) -> np.ndarray:
             return np.ascontiguousarray(np.swapaxes(x, 0, 1))
 
-        log_norm = log_std.sum(-1) + np.float32(a * _LOG_SQRT_2PI)
+        log_norm = log_std.sum(-1) + np.float32(a * LOG_SQRT_2PI)
         log_prob = np.float32(-0.5) * np.square(noise).sum(-1) - log_norm[None, :, None]
         if self.scale_rewards:
             scaled = raw_tm / ret_std_tm[:, :, None, :]
@@ -404,7 +405,7 @@ class _JointMoments:
         self.count = np.concatenate(
             [np.repeat(c[:, None], w, 1) for c, w in zip(counts, (d, m), strict=True)], 1
         )
-        self.std = np.sqrt(self.var + _NORM_EPS)
+        self.std = np.sqrt(self.var + NORM_EPS)
         c = d + m
         self._batch_mean = np.empty((k, c))
         self._batch_var = np.empty((k, c))
@@ -450,7 +451,7 @@ class _JointMoments:
         var += bv
         var /= total
         np.copyto(count, total)
-        np.add(var, _NORM_EPS, out=std)
+        np.add(var, NORM_EPS, out=std)
         np.sqrt(std, out=std)
 
     def normalize(
