@@ -275,9 +275,12 @@ def iteration_updates(repeats: int) -> list[float]:
     return best
 
 
-def iteration_updates_of(tree: Path, repeats: int) -> list[float]:
-    """:func:`iteration_updates` in a fresh process running the sources of checkout ``tree``."""
+def iteration_updates_of(tree: Path, repeats: int, blas_threads: int | None = None) -> list[float]:
+    """:func:`iteration_updates` in a fresh process running the sources of checkout ``tree``
+    (with numpy's BLAS limited to ``blas_threads`` threads if given)."""
     env = dict(os.environ)
+    if blas_threads is not None:
+        env["OPENBLAS_NUM_THREADS"] = str(blas_threads)
     packages = ("mo-metrics", "mo-mujoco-envs", "pgmm-algo")
     env["PYTHONPATH"] = os.pathsep.join(str(tree / "packages" / p / "src") for p in packages)
     command = [sys.executable, str(Path(__file__).resolve()), "--iteration-child", str(repeats)]
@@ -286,28 +289,30 @@ def iteration_updates_of(tree: Path, repeats: int) -> list[float]:
 
 
 def print_iteration_updates(before: Path | None, repeats: int, rounds: int) -> None:
-    trees = [("now", Path(__file__).resolve().parents[1])] + (
-        [("before", before)] if before else []
-    )
+    trees: list[tuple[str, Path, int | None]] = [("now", Path(__file__).resolve().parents[1], None)]
+    if before:
+        # before with numpy's default BLAS threads, and with one (as the update now runs)
+        trees += [("before", before, None), ("before 1blas", before, 1)]
     best: dict[str, list[float]] = {}
-    for _ in range(rounds):  # alternately, so that both see the same machine load
-        for name, tree in trees:
-            times = iteration_updates_of(tree, repeats)
+    for _ in range(rounds):  # alternately, so that all see the same machine load
+        for name, tree, blas in trees:
+            times = iteration_updates_of(tree, repeats, blas)
             best[name] = [min(a, b) for a, b in zip(best.get(name, times), times, strict=True)]
     print(
         f"Stacked PPO updates of one PG-Meta-MORL iteration (default config, obs {OBS}, act {ACT}, "
         f"m {M}); torch {torch.__version__}, 1 thread; wall ms, best of {rounds} x {repeats}"
     )
-    columns = "".join(f" {name + ' ms':>11}" for name, _ in trees)
-    print(
-        f"{'update':<22} {'K':>3} {'samples':>8} {'epochs':>6}{columns}"
-        + (f" {'now/before':>11}" if before else "")
-    )
+    columns = "".join(f" {name + ' ms':>15}" for name, _, _ in trees)
+    ratios = f" {'now/before':>11} {'now/1blas':>10}" if before else ""
+    print(f"{'update':<22} {'K':>3} {'samples':>8} {'epochs':>6}{columns}{ratios}")
     rows = [*ITERATION_UPDATES, ("iteration total", None, None, None)]
     for i, (label, k, samples, epochs) in enumerate(rows):
         values = {name: (sum(t) if k is None else t[i]) for name, t in best.items()}
-        cells = "".join(f" {values[name] * 1e3:>11.0f}" for name, _ in trees)
-        ratio = f" {values['now'] / values['before']:>11.2f}" if before else ""
+        cells = "".join(f" {values[name] * 1e3:>15.0f}" for name, _, _ in trees)
+        ratio = ""
+        if before:
+            ratio = f" {values['now'] / values['before']:>11.2f}"
+            ratio += f" {values['now'] / values['before 1blas']:>10.2f}"
         print(f"{label:<22} {k or '':>3} {samples or '':>8} {epochs or '':>6}{cells}{ratio}")
     print()
 
