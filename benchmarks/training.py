@@ -81,8 +81,11 @@ def child(env_id: str, algo: str, total_steps: int) -> dict[str, float]:
     )
     result = train(settings, None, progress="none")
     last = result.metrics[-1]
+    dims = env_dims(env_id)
+    if hasattr(algo_config, "resolved"):  # None fields take their per-environment values
+        algo_config = algo_config.resolved(dims.reward_dim)
     tasks = getattr(algo_config, "num_tasks", None) or 6
-    copies = tasks * ppo.with_env_copies_for(env_dims(env_id).max_episode_steps).num_envs
+    copies = tasks * ppo.with_env_copies_for(dims.max_episode_steps).num_envs
     return {
         "learning_steps": result.learning_steps,
         "eval_steps": result.eval_steps,
