@@ -250,7 +250,7 @@ ITERATION_UPDATES = (
 
 
 def iteration_updates(repeats: int) -> list[float]:
-    """Best wall seconds of each update of ITERATION_UPDATES with this process's sources."""
+    """Best CPU seconds (all of this process's threads) of each update of ITERATION_UPDATES."""
     generator = torch.Generator().manual_seed(0)
     best = []
     for _, k, samples, epochs in ITERATION_UPDATES:
@@ -268,9 +268,9 @@ def iteration_updates(repeats: int) -> list[float]:
         run()  # warm-up (and Adam's state)
         times = []
         for _ in range(repeats):
-            start = time.perf_counter()
+            start = time.process_time()
             run()
-            times.append(time.perf_counter() - start)
+            times.append(time.process_time() - start)
         best.append(min(times))
     return best
 
@@ -300,7 +300,8 @@ def print_iteration_updates(before: Path | None, repeats: int, rounds: int) -> N
             best[name] = [min(a, b) for a, b in zip(best.get(name, times), times, strict=True)]
     print(
         f"Stacked PPO updates of one PG-Meta-MORL iteration (default config, obs {OBS}, act {ACT}, "
-        f"m {M}); torch {torch.__version__}, 1 thread; wall ms, best of {rounds} x {repeats}"
+        f"m {M}); torch {torch.__version__}, 1 thread; CPU ms of the process (all threads), "
+        f"best of {rounds} x {repeats}"
     )
     columns = "".join(f" {name + ' ms':>15}" for name, _, _ in trees)
     ratios = f" {'now/before':>11} {'now/1blas':>10}" if before else ""
