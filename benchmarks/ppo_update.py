@@ -18,9 +18,10 @@ process, torch with one thread), since the machine is shared.
 
 First, the updates of one PG-Meta-MORL iteration with the default config (adaptation: K = 6
 copies, 10 epochs; Algorithm 3: K = 24, one epoch; meta-update: K = 1 on the 6 x 2048 adapted
-samples, 10 epochs), each in a fresh process, best wall time of a few repeats, with one torch
-thread; with ``--before DIR`` (a checkout of an older commit, e.g. ``git worktree add
-/tmp/before 4e3b321``) the same measurement of that checkout's sources, alternately.
+samples, 10 epochs), each in a fresh process, best CPU time (all the process's threads) of a
+few repeats, with one torch thread; with ``--before DIR`` (a checkout of an older commit, e.g.
+``git worktree add /tmp/before 4e3b321``) the same measurement of that checkout's sources,
+alternately, with numpy's default BLAS threads and with one.
 
     python benchmarks/ppo_update.py [--quick] [--before DIR]
 """
