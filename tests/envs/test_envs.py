@@ -16,9 +16,6 @@ from gymnasium.utils.env_checker import check_env
 
 import mo_mujoco_envs
 
-# gymnasium reads mo-Hopper-v3 as mo-Hopper-v2's successor; the package silences that message,
-# but pytest's "error" filter takes precedence over the package's filter.
-pytestmark = pytest.mark.filterwarnings("ignore:.*mo-Hopper-v2 is out of date:DeprecationWarning")
 
 # id: (obs dim, action dim, objectives, max episode steps), as in the paper's Section V.A
 TABLE = {
@@ -195,7 +192,7 @@ def test_reset_noise_scale_argument():
     deviation = np.abs(noisy.data.qpos - noisy.model.qpos0)
     assert 0 < deviation.max() <= 0.1
     for bad in (-0.1, float("nan"), float("inf")):
-        with pytest.raises(ValueError, match="reset_noise_scale must be a finite number >= 0"):
+        with pytest.raises(ValueError, match="reset_noise_scale: expected a finite number >= 0, got"):
             gymnasium.make("mo-Hopper-v3", reset_noise_scale=bad)
 
 
@@ -220,11 +217,11 @@ def test_bad_actions_raise_and_leave_the_state_alone():
     env.reset(seed=0)
     data = env.unwrapped.data
     qpos = data.qpos.copy()
-    with pytest.raises(ValueError, match=r"action must have shape \(6,\), got \(5,\)"):
+    with pytest.raises(ValueError, match=r"action: expected shape \(6,\), got \(5,\)"):
         env.step(np.zeros(5))
-    with pytest.raises(ValueError, match="action must not contain NaN"):
+    with pytest.raises(ValueError, match="action: expected no NaN, got"):
         env.step([0, 0, np.nan, 0, 0, 0])
-    with pytest.raises(ValueError, match="action must be finite"):
+    with pytest.raises(ValueError, match="action: expected finite values, got"):
         gymnasium.make("mo-Humanoid-v2").unwrapped.step(np.full(17, np.inf))
     np.testing.assert_array_equal(data.qpos, qpos)
     np.testing.assert_array_equal(data.ctrl, 0.0)
@@ -251,7 +248,7 @@ def test_time_limit_truncates():
 
 
 def test_invalid_render_mode():
-    with pytest.raises(ValueError, match="render_mode must be one of"):
+    with pytest.raises(ValueError, match="render_mode: expected one of .* or None, got 'video'"):
         mo_mujoco_envs.MOHopperEnv(render_mode="video")
 
 

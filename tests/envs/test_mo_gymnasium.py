@@ -9,7 +9,6 @@ from mo_gymnasium.wrappers import LinearReward, MONormalizeReward, MORecordEpiso
 
 import mo_mujoco_envs  # noqa: F401  (registers the ids)
 
-pytestmark = pytest.mark.filterwarnings("ignore:.*mo-Hopper-v2 is out of date:DeprecationWarning")
 
 
 @pytest.mark.parametrize("env_id", ["mo-Hopper-v3", "mo-Ant-v2"])

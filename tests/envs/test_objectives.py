@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import mo_mujoco_envs
+from mo_mujoco_envs import MOMujocoEnv
 
-pytestmark = pytest.mark.filterwarnings("ignore:.*mo-Hopper-v2 is out of date:DeprecationWarning")
 
 
 def clipped(env, action):
@@ -178,43 +178,105 @@ def test_set_state_moves_the_reference_of_the_next_step():
     env.set_state(qpos, qvel)
     *_, info = env.step(np.zeros(3))
     assert abs(info["x_velocity"]) < 1.0  # measured from x = 3, not from the reset's x = 0
-    with pytest.raises(ValueError, match=r"qpos and qvel must have shapes \(6,\) and \(6,\)"):
+    with pytest.raises(ValueError, match=r"qpos: expected shape \(6,\), got \(5,\)"):
         env.set_state(qpos[:5], qvel)
+    with pytest.raises(ValueError, match=r"qvel: expected shape \(6,\), got \(7,\)"):
+        env.set_state(qpos, np.zeros(7))
 
 
-def test_half_cheetah_scalar_outcome_is_bit_identical_to_the_batched_functions():
-    # The single cheetah computes its step's outcome on Python floats; the vector env calls the
-    # batched functions. Compare the two on random and extreme states, bit for bit.
-    env = gymnasium.make("mo-HalfCheetah-v2").unwrapped
-    data, dt = env.data, env.dt
+# Values at which a termination test or an observation clip changes its answer, per robot.
+EDGES = {
+    "mo-HalfCheetah-v2": [0.87, -0.88, float(np.deg2rad(50.0)), -float(np.deg2rad(50.0))],
+    "mo-Hopper-v2": [0.4, 1.25, np.pi / 2, -np.pi / 2, 10.0, -10.0, 10.5],
+    "mo-Hopper-v3": [0.4, 1.25, np.pi / 2, -np.pi / 2, 10.0, -10.0, 10.5],
+    "mo-Swimmer-v2": [],
+    "mo-Walker2d-v2": [0.8, 2.0, 1.0, -1.0, 10.0, -10.0],
+    "mo-Ant-v2": [1e308, -1e308],  # finite, but their sums overflow
+    "mo-Humanoid-v2": [1.0, 2.0, 1.4],
+}
+EXTREMES = [0.0, -0.0, 1e300, np.nan, np.inf, -np.inf]
+
+
+def random_state(env, rng, edges):
+    """Random contents for every field the robot reads, a random reference snapshot and
+    random controls, with extreme and edge values mixed in."""
+    values = EXTREMES + edges
+    data = env.unwrapped.data
+
+    def spiced(array):
+        mask = rng.random(array.shape) < 0.15
+        array[mask] = rng.choice(values, size=int(mask.sum()))
+        return array
+
+    for name in type(env.unwrapped).fields:
+        field = getattr(data, name)
+        field[...] = spiced(rng.normal(scale=2.0, size=field.shape))
+    snapshot = env.unwrapped.snapshot(env.unwrapped._fields)
+    before = spiced(snapshot + rng.normal(scale=0.1, size=snapshot.shape))
+    low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
+    ctrl = rng.uniform(low, high)
+    at_bound = rng.random(ctrl.shape) < 0.2
+    ctrl[at_bound] = np.where(rng.random(ctrl.shape) < 0.5, low, high)[at_bound]
+    if not type(env.unwrapped).clip_actions:  # unclipped actions reach the objectives
+        ctrl *= rng.choice([1.0, 3.0, 1e160], size=ctrl.shape)
+    data.ctrl[:] = ctrl
+    return before
+
+
+def bits(value):
+    return np.asarray(value, dtype=np.float64).tobytes()
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [(env_id, {}) for env_id in CASES] + [("mo-Humanoid-v2", {"contact_forces": False})],
+)
+def test_scalar_outcome_is_bit_identical_to_the_batched_functions(env_id, kwargs):
+    # The single env computes its step's outcome on Python floats (each robot's _outcome);
+    # the vector env calls the batched functions on (N, ...) arrays. Compare the two on
+    # random and extreme states, bit for bit: each scalar outcome against its row of one
+    # batched call over all the states, and against the unbatched call of the base class.
+    env = gymnasium.make(env_id, **kwargs)
+    robot, unwrapped = type(env.unwrapped), env.unwrapped
+    data, dt = unwrapped.data, unwrapped.dt
     rng = np.random.default_rng(0)
-    extremes = [0.0, -0.0, 4.0 * dt, 0.87, -0.88, 1e300, np.nan, np.inf, -np.inf]
-    for _ in range(400):
-        before = rng.normal(size=9)
-        qpos = before + rng.normal(scale=5.0 * dt, size=9)
-        qvel = rng.normal(scale=10.0, size=9)
-        ctrl = rng.uniform(-1.0, 1.0, size=6)
-        for values in (before, qpos, qvel):
-            mask = rng.random(values.size) < 0.15
-            values[mask] = rng.choice(extremes, size=mask.sum())
-        ctrl[rng.random(6) < 0.2] = rng.choice([-1.0, 0.0, 1.0])
-        data.qpos[:], data.qvel[:], data.ctrl[:] = qpos, qvel, ctrl
-        outcomes = []
-        for outcome in (
-            mo_mujoco_envs.MOHalfCheetahEnv._outcome,
-            mo_mujoco_envs.MOMujocoEnv._outcome,
-        ):
-            env._before = before.copy()
-            outcomes.append(outcome(env, data.ctrl))
-            assert env._before.tobytes() == data.qpos.tobytes()
-        (obs, reward, terminated, info), (obs_b, reward_b, terminated_b, info_b) = outcomes
-        assert obs.tobytes() == obs_b.tobytes()
+    scalar, generic, inputs = [], [], []
+    with np.errstate(all="ignore"):  # the extremes overflow, in both paths alike
+        for _ in range(300):
+            before = random_state(env, rng, EDGES[env_id])
+            ctrl = data.ctrl.copy()
+            sq = ctrl.dot(ctrl).item()  # as step computes it
+            fields = {name: getattr(data, name).copy() for name in robot.fields}
+            inputs.append((fields, before, ctrl))
+            for outcome, results in ((robot._outcome, scalar), (MOMujocoEnv._outcome, generic)):
+                unwrapped._before = before.copy()
+                results.append(outcome(unwrapped, data.ctrl, sq))
+                after = robot.snapshot(unwrapped._fields)
+                assert unwrapped._before.tobytes() == after.tobytes()
+
+        fields = robot.bind_fields(
+            {name: np.stack([f[name] for f, _, _ in inputs]) for name in robot.fields}, **kwargs
+        )
+        before = np.stack([b for _, b, _ in inputs])
+        ctrl = np.stack([c for _, _, c in inputs])
+        objectives, info = robot.objectives(before, robot.snapshot(fields), ctrl, dt)
+        batched_obs, batched_terminated = robot.observe(fields), robot.terminated(fields)
+        rewards = np.stack(objectives, axis=-1)
+
+    for t, ((obs, reward, terminated, step_info), reference) in enumerate(
+        zip(scalar, generic, strict=True)
+    ):
+        assert obs.tobytes() == reference[0].tobytes() == batched_obs[t].tobytes()
         assert not np.shares_memory(obs, data.qpos)
         assert not np.shares_memory(obs, data.qvel)
-        assert reward.dtype == reward_b.dtype
-        assert reward.tobytes() == reward_b.tobytes()
+        assert reward.dtype == reference[1].dtype == np.float64
+        assert reward.tobytes() == reference[1].tobytes() == rewards[t].tobytes()
         assert type(terminated) is bool
-        assert terminated is terminated_b
-        assert list(info) == list(info_b)
-        for key in info:
-            assert np.float64(info[key]).tobytes() == np.float64(info_b[key]).tobytes(), key
+        assert terminated is reference[2] is bool(batched_terminated[t])
+        assert list(step_info) == list(reference[3]) == list(info)
+        for key, value in step_info.items():
+            row = info[key] if np.ndim(info[key]) == 0 else info[key][t]
+            assert bits(value) == bits(reference[3][key]) == bits(row), key
+    # the extremes were drawn: both answers of the termination test occur
+    if env_id != "mo-Swimmer-v2":
+        assert 0 < sum(terminated for _, _, terminated, _ in scalar) < len(scalar)

@@ -10,7 +10,6 @@ from gymnasium.vector import AutoresetMode
 import mo_mujoco_envs
 from mo_mujoco_envs import MOHopperV3Env, MOMujocoVectorEnv
 
-pytestmark = pytest.mark.filterwarnings("ignore:.*mo-Hopper-v2 is out of date:DeprecationWarning")
 
 MODES = [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP]
 
@@ -164,7 +163,7 @@ def test_seeding():
     assert not np.array_equal(a, c)
     d, _ = envs.reset(seed=[5, None, 7])
     np.testing.assert_array_equal(d[[0, 2]], a[[0, 2]])
-    with pytest.raises(ValueError, match="seed must be an int or a list of 3 seeds"):
+    with pytest.raises(ValueError, match=r"seed: expected an int or a list of 3 seeds, got \[1, 2\]"):
         envs.reset(seed=[1, 2])
 
 
@@ -181,19 +180,19 @@ def test_thread_count_does_not_change_results():
 def test_bad_arguments_raise():
     envs = MOMujocoVectorEnv(MOHopperV3Env, 2)
     envs.reset(seed=0)
-    with pytest.raises(ValueError, match=r"actions must have shape \(2, 3\), got \(3,\)"):
+    with pytest.raises(ValueError, match=r"actions: expected shape \(2, 3\), got \(3,\)"):
         envs.step(np.zeros(3))
-    with pytest.raises(ValueError, match=r"actions must be finite; rows \[1\] are not"):
+    with pytest.raises(ValueError, match=r"actions: expected finite values, got non-finite rows \[1\]"):
         envs.step([[0, 0, 0], [0, np.nan, 0]])
     for kwargs, message in [
-        ({"num_envs": 0}, "num_envs must be a positive integer"),
-        ({"num_threads": 0}, "num_threads must be a positive integer"),
-        ({"max_episode_steps": 1.5}, "max_episode_steps must be a positive integer"),
-        ({"autoreset_mode": AutoresetMode.DISABLED}, "autoreset_mode must be"),
-        ({"autoreset_mode": "sometimes"}, "autoreset_mode must be"),
-        ({"reset_noise_scale": -1.0}, "reset_noise_scale must be"),
+        ({"num_envs": 0}, "num_envs: expected a positive integer, got 0"),
+        ({"num_threads": 0}, "num_threads: expected a positive integer, got 0"),
+        ({"max_episode_steps": 1.5}, "max_episode_steps: expected a positive integer, got 1.5"),
+        ({"autoreset_mode": AutoresetMode.DISABLED}, "autoreset_mode: expected AutoresetMode.NEXT_STEP"),
+        ({"autoreset_mode": "sometimes"}, "autoreset_mode: expected AutoresetMode.NEXT_STEP"),
+        ({"reset_noise_scale": -1.0}, "reset_noise_scale: expected a finite number >= 0, got -1.0"),
     ]:
         with pytest.raises(ValueError, match=message):
             MOMujocoVectorEnv(MOHopperV3Env, **{"num_envs": 2, **kwargs})
-    with pytest.raises(ValueError, match="env_class must be a subclass of MOMujocoEnv"):
+    with pytest.raises(ValueError, match="env_class: expected a subclass of MOMujocoEnv, got"):
         MOMujocoVectorEnv(gymnasium.Env, 2)

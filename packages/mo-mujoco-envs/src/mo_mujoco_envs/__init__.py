@@ -17,11 +17,13 @@ id                     objectives  names                             steps
 ``mo-Humanoid-v2``     2           run, energy                       1000
 =====================  ==========  ================================  ============
 
+``mo-Hopper-v3`` is PGMORL's name for the 3-objective Hopper, not a newer version of
+``mo-Hopper-v2``: its registry entry names it as an unversioned id, so gymnasium does not warn
+that v2 is out of date, and importing the package changes no warning filter.
+
 Examples
 --------
->>> import warnings
-
-import gymnasium
+>>> import gymnasium
 >>> import mo_mujoco_envs
 >>> env = gymnasium.make("mo-HalfCheetah-v2")
 >>> obs, info = env.reset(seed=0)
@@ -31,8 +33,6 @@ import gymnasium
 >>> bool(reward[0] == info["reward_forward"] + info["reward_alive"])
 True
 """
-
-import warnings
 
 import gymnasium
 
@@ -72,12 +72,6 @@ _REGISTRY: dict[str, tuple[type[MOMujocoEnv], str]] = {
 }
 ENV_IDS: tuple[str, ...] = tuple(_REGISTRY)
 
-# gymnasium reads mo-Hopper-v3 as the successor of mo-Hopper-v2 and warns on every make of v2
-# (the two are different benchmarks: 2 and 3 objectives). Silence exactly that message.
-warnings.filterwarnings(
-    "ignore", message=r".*The environment mo-Hopper-v2 is out of date", category=DeprecationWarning
-)
-
 for _env_id, (_env_class, _factory) in _REGISTRY.items():
     if _env_id not in gymnasium.registry:  # a re-import must not warn about overriding
         gymnasium.register(
@@ -89,3 +83,10 @@ for _env_id, (_env_class, _factory) in _REGISTRY.items():
             # (MO-Gymnasium's make disables it likewise); tests/envs runs check_env itself.
             disable_env_checker=True,
         )
+
+# gymnasium parses "mo-Hopper-v3" as version 3 of "mo-Hopper" and, on every make of
+# mo-Hopper-v2, warns that v2 is out of date. The two are different benchmarks (2 and 3
+# objectives), so v3's entry is relabelled as the unversioned name "mo-Hopper-v3", which the
+# same id spells (gymnasium's get_env_id(namespace, name, version) still gives spec.id).
+_hopper_v3 = gymnasium.spec("mo-Hopper-v3")
+_hopper_v3.name, _hopper_v3.version = "mo-Hopper-v3", None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -120,3 +122,41 @@ class MOAntEnv(MOMujocoEnv):
     def terminated(fields: Fields) -> np.ndarray:
         finite = np.isfinite(fields["qpos"]).all(axis=-1) & np.isfinite(fields["qvel"]).all(axis=-1)
         return ~finite
+
+    @cached_property
+    def _observed(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._qpos[2:], self._qvel
+
+    def _outcome(
+        self, ctrl: np.ndarray, sq: float
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        # objectives and terminated on Python floats; see mo_mujoco_envs.base
+        after = self._qpos.copy()
+        x_after, y_after = after.item(0), after.item(1)
+        before = self._before
+        x_velocity = (x_after - before.item(0)) / self.dt
+        y_velocity = (y_after - before.item(1)) / self.dt
+        self._before = after
+        reward_ctrl = -0.5 * sq
+        info = {
+            "reward_x": x_velocity,
+            "reward_y": y_velocity,
+            "reward_alive": 1.0,
+            "reward_ctrl": reward_ctrl,
+            "x_position": x_after,
+            "y_position": y_after,
+            "x_velocity": x_velocity,
+            "y_velocity": y_velocity,
+            "height": after.item(2),
+        }
+        reward = np.empty(2)
+        reward[0] = x_velocity + 1.0 + reward_ctrl
+        reward[1] = y_velocity + 1.0 + reward_ctrl
+        obs = np.concatenate(self._observed)
+        # The observation holds the whole state but x and y. A finite sum proves every entry
+        # finite; an infinite one may be an overflow of finite entries, so only then look at
+        # each entry.
+        terminated = not math.isfinite(obs.sum().item() + x_after + y_after) and not (
+            np.isfinite(after).all() and np.isfinite(obs).all()
+        )
+        return obs, reward, terminated, info

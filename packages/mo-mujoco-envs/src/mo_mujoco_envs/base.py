@@ -21,6 +21,15 @@ The functions receive ``fields``, a mapping from the ``MjData`` field names list
   terms (``cls.reward_terms`` lists, per objective, the terms that add up to it, in that
   order) and state diagnostics.
 * ``terminated(fields) -> (...) bool``.
+
+Robots with keyword options (Humanoid's ``contact_forces``) apply them in
+``bind_fields(fields, **options)``, which both envs call on their bound arrays, so that the
+single env and the vector env take the same options.
+
+Each robot also overrides :meth:`MOMujocoEnv._outcome`, the single env's step outcome, with a
+version on Python floats: numpy's per-call overhead on scalars and 1-element arrays costs more
+than the cheaper robots' physics can hide. ``tests/envs/test_objectives.py`` proves each of
+these bit-identical to the batched functions.
 """
 
 from __future__ import annotations
@@ -38,7 +47,7 @@ from gymnasium.utils import EzPickle
 
 from mo_mujoco_envs.models import compile_model
 
-__all__ = ["MOMujocoEnv", "initial_state"]
+__all__ = ["MOMujocoEnv", "check_bool", "check_noise_scale", "initial_state"]
 
 Fields = Mapping[str, np.ndarray]
 RewardTerms = dict[str, tuple[str, ...]]  # objective -> the info terms adding up to it, in order
@@ -66,9 +75,15 @@ def check_noise_scale(reset_noise_scale: float) -> float:
     scale = float(reset_noise_scale)
     if not (math.isfinite(scale) and scale >= 0.0):
         raise ValueError(
-            f"reset_noise_scale must be a finite number >= 0, got {reset_noise_scale!r}"
+            f"reset_noise_scale: expected a finite number >= 0, got {reset_noise_scale!r}"
         )
     return scale
+
+
+def check_bool(value: Any, name: str) -> bool:
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name}: expected a bool, got {value!r}")
+    return bool(value)
 
 
 class MOMujocoEnv(gymnasium.Env, EzPickle):
@@ -87,12 +102,26 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         Half-width of the uniform noise added to every ``qpos`` and ``qvel`` entry at reset.
         Defaults to the robot's ``default_reset_noise_scale`` (0 but for Humanoid: 0.01).
 
+    **options
+        The robot's own keyword options, if any (Humanoid: ``contact_forces``).
+
+    Attributes
+    ----------
+    clip_actions : bool
+        Class attribute: whether ``step`` clips the action to the action box before it reaches
+        the simulation and the objectives (True but for Humanoid, whose energy objective
+        penalises the action as given, as in PGMORL). Training code reads it to let the
+        environment decide: an agent need not clip when the environment does, and must not
+        when the environment penalises the unclipped action. The vector env has the same
+        attribute.
+
     Notes
     -----
-    ``step`` clips the action to the action box (but for robots with ``clip_actions = False``:
-    Humanoid) and raises ``ValueError`` for an action of the wrong shape or containing NaN
-    (or, unclipped, infinity), before it reaches the simulation. The time limit comes from
-    the registry's ``max_episode_steps`` (``gymnasium.make``), as for gymnasium's envs.
+    ``step`` clips the action to the action box (if ``clip_actions``) and raises
+    ``ValueError`` for an action of the wrong shape or containing NaN (or, unclipped,
+    infinity), before it reaches the simulation. float64 and float32 actions (the action
+    space's dtype) take the same fast path. The time limit comes from the registry's
+    ``max_episode_steps`` (``gymnasium.make``), as for gymnasium's envs.
     """
 
     # --- the robot, declared by each subclass ---------------------------------------------
@@ -125,6 +154,15 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
     def terminated(fields: Fields) -> np.ndarray:
         return np.zeros(fields["qpos"].shape[:-1], dtype=bool)
 
+    @classmethod
+    def bind_fields(cls, fields: dict[str, np.ndarray], **options: Any) -> dict[str, np.ndarray]:
+        """The arrays the robot's functions read: ``fields`` as bound to the simulation(s),
+        changed by the robot's keyword ``options``; a robot without options takes none."""
+        if options:
+            name = next(iter(options))
+            raise TypeError(f"{cls.__name__} got an unexpected keyword argument {name!r}")
+        return fields
+
     # ----------------------------------------------------------------------------------------
     metadata: ClassVar[dict[str, Any]] = {
         "render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"]
@@ -153,6 +191,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         camera_id: int | None = None,
         camera_name: str | None = None,
         reset_noise_scale: float | None = None,
+        **options: Any,
     ) -> None:
         EzPickle.__init__(
             self,
@@ -162,10 +201,11 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
             camera_id=camera_id,
             camera_name=camera_name,
             reset_noise_scale=reset_noise_scale,
+            **options,
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"render_mode: expected one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
         if reset_noise_scale is None:
@@ -181,9 +221,12 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         self.dt = float(self.model.opt.timestep * self.frame_skip)
         self.metadata = {**type(self).metadata, "render_fps": int(np.round(1.0 / self.dt))}
 
-        # Views of MjData's arrays, valid for the life of self.data.
-        self._fields = {name: getattr(self.data, name) for name in self.fields}
-        self._ctrl = self.data.ctrl
+        # Views of MjData's arrays, valid for the life of self.data: each access to an MjData
+        # attribute builds a new view, which costs as much as a small copy.
+        self._fields = self.bind_fields(
+            {name: getattr(self.data, name) for name in self.fields}, **options
+        )
+        self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         mujoco.mj_forward(self.model, self.data)
         self._before = self.snapshot(self._fields)
 
@@ -193,7 +236,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         self.action_space = Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self._action_low, self._action_high = low.copy(), high.copy()
         self._action_shape = low.shape
-        self._clipped = np.empty_like(low)
+        self._action = np.empty_like(low)  # the float64 action, checked before it reaches ctrl
         self.reward_space = self.make_reward_space()
         self.reward_dim = self.reward_space.shape[0]
 
@@ -231,48 +274,56 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         """
         qpos = np.asarray(qpos, dtype=np.float64)
         qvel = np.asarray(qvel, dtype=np.float64)
-        if qpos.shape != (self.model.nq,) or qvel.shape != (self.model.nv,):
-            raise ValueError(
-                f"qpos and qvel must have shapes {(self.model.nq,)} and {(self.model.nv,)}, "
-                f"got {qpos.shape} and {qvel.shape}"
-            )
+        for name, value, size in (("qpos", qpos, self.model.nq), ("qvel", qvel, self.model.nv)):
+            if value.shape != (size,):
+                raise ValueError(f"{name}: expected shape {(size,)}, got {value.shape}")
         self.data.qpos[:] = qpos
         self.data.qvel[:] = qvel
         mujoco.mj_forward(self.model, self.data)
         self._before = self.snapshot(self._fields)
 
     def step(self, action: Any) -> tuple[np.ndarray, np.ndarray, bool, bool, dict[str, Any]]:
-        action = np.asarray(action, dtype=np.float64)
+        # float64 and float32 arrays go straight into the ufuncs below, which convert float32
+        # exactly as np.asarray would; anything else is converted first.
+        if type(action) is not np.ndarray or action.dtype.char not in "df":
+            action = np.asarray(action, dtype=np.float64)
         if action.shape != self._action_shape:
-            raise ValueError(f"action must have shape {self._action_shape}, got {action.shape}")
-        ctrl = self._ctrl
+            raise ValueError(f"action: expected shape {self._action_shape}, got {action.shape}")
+        checked = self._action
         if self.clip_actions:
-            clipped = self._clipped
-            np.maximum(action, self._action_low, out=clipped)
-            np.minimum(clipped, self._action_high, out=clipped)
-            # Only NaN survives clipping; of bounded numbers, a dot product is the fast test.
-            if math.isnan(clipped.dot(clipped)):
-                raise ValueError(f"action must not contain NaN, got {action}")
-            ctrl[:] = clipped
+            np.maximum(action, self._action_low, out=checked)
+            np.minimum(checked, self._action_high, out=checked)
+            # The squared norm is an objective term of every robot, and of bounded numbers
+            # only NaN makes it NaN: one reduction checks the action and prices it.
+            sq = checked.dot(checked).item()
+            if math.isnan(sq):
+                raise ValueError(f"action: expected no NaN, got {action}")
         else:
-            if not np.isfinite(action).all():
-                raise ValueError(f"action must be finite, got {action}")
-            ctrl[:] = action
+            np.copyto(checked, action)
+            sq = checked.dot(checked).item()
+            # A finite sum of squares proves every entry finite; an infinite one may be an
+            # overflow of finite entries, so only then look at each entry.
+            if not math.isfinite(sq) and not np.isfinite(checked).all():
+                raise ValueError(f"action: expected finite values, got {action}")
+        ctrl = self._ctrl
+        ctrl[:] = checked
         mujoco.mj_step(self.model, self.data, self.frame_skip)  # nstep; by keyword is slower
         if self.forward_after_step:
             mujoco.mj_forward(self.model, self.data)
-        obs, reward, terminated, info = self._outcome(ctrl)
+        obs, reward, terminated, info = self._outcome(ctrl, sq)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, False, info
 
-    def _outcome(self, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
-        """Observation, reward, termination and info of the step just simulated, and the new
-        reference state of the next step's objectives.
+    def _outcome(
+        self, ctrl: np.ndarray, sq: float
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        """Observation, reward, termination and info of the step just simulated with controls
+        ``ctrl`` (of squared norm ``sq``), and the new reference state of the next step's
+        objectives.
 
-        This calls the robot's batched functions without a batch axis. A robot may override it
-        with a scalar specialisation when the Python overhead of those calls matters next to
-        its physics; tests/envs then proves the two bit-identical.
+        This calls the robot's batched functions without a batch axis. Every robot overrides
+        it with a scalar version (see the module docstring); this one is their reference.
         """
         fields = self._fields
         after = self.snapshot(fields)

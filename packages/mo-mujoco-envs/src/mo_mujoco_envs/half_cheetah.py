@@ -117,25 +117,21 @@ class MOHalfCheetahEnv(MOMujocoEnv):
         return ~(abs(fields["qpos"].T[2]) < MAX_TORSO_ANGLE)
 
     @cached_property
-    def _views(self) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
-        # qpos and the observed parts, as views of MjData's arrays, valid for the life of
-        # self.data: each access to data.qpos builds a new view, which costs as much as a copy.
-        qpos = self.data.qpos
-        return qpos, (qpos[1:], self.data.qvel)
+    def _observed(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._qpos[1:], self._qvel
 
-    def _outcome(self, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
-        # The functions above on Python floats: the cheetah's physics is the cheapest of the
-        # seven, so numpy's per-call overhead on scalars would be a quarter of a step. Python
-        # float arithmetic is the same IEEE double arithmetic as numpy's; min(v, c) with v
-        # first propagates NaN as np.minimum does; ndarray.dot and np.vecdot share numpy's
-        # dot kernel. tests/envs/test_objectives.py checks bit-identity with the functions.
-        qpos, observed = self._views
-        after = qpos.copy()
+    def _outcome(
+        self, ctrl: np.ndarray, sq: float
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        # The functions above on Python floats (see mo_mujoco_envs.base): Python float
+        # arithmetic is numpy's IEEE double arithmetic; min(v, c) with v first propagates NaN
+        # as np.minimum does; sq is ctrl.dot(ctrl), numpy's dot kernel, as np.vecdot.
+        after = self._qpos.copy()
         x_after = after.item(0)
         x_velocity = (x_after - self._before.item(0)) / self.dt
         self._before = after
         forward = min(x_velocity, MAX_SPEED_REWARD)
-        reward_ctrl = -ctrl.dot(ctrl).item()
+        reward_ctrl = -sq
         info = {
             "reward_forward": forward,
             "reward_alive": 1.0,
@@ -149,4 +145,4 @@ class MOHalfCheetahEnv(MOMujocoEnv):
         reward[1] = 4.0 + reward_ctrl + 1.0
         # Written as "not healthy" so that a NaN angle terminates too.
         terminated = not abs(after.item(2)) < _MAX_TORSO_ANGLE
-        return np.concatenate(observed), reward, terminated, info
+        return np.concatenate(self._observed), reward, terminated, info

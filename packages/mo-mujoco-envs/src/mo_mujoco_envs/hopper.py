@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -15,6 +16,7 @@ INIT_HEIGHT = 1.25  # torso height at rest, qpos0[1]
 MIN_HEIGHT = 0.4
 MAX_ANGLE = np.deg2rad(90.0)
 MAX_SPEED = 10.0  # |qvel| is clipped to this in the observation
+_MAX_ANGLE = float(MAX_ANGLE)  # a Python float compares faster with Python floats
 
 
 def objectives_v2(
@@ -77,7 +79,49 @@ def terminated(fields: Fields) -> np.ndarray:
     return ~healthy
 
 
-_COMMON_DOC = r"""
+class _Hopper(MOMujocoEnv):
+    """What the two Hopper variants share: model, observation, termination."""
+
+    model_spec = staticmethod(models.hopper_spec)
+    frame_skip = 5
+    default_camera_config: ClassVar[dict[str, Any]] = {
+        "trackbodyid": 2,
+        "distance": 3.0,
+        "lookat": np.array((0.0, 0.0, 1.15)),
+        "elevation": -20.0,
+    }
+    observe = staticmethod(observe)
+    terminated = staticmethod(terminated)
+
+    @cached_property
+    def _speed_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # (-10, 10) as arrays, which ufuncs take faster than Python floats, and the buffer
+        # of the clipped velocities
+        return np.full(6, -MAX_SPEED), np.full(6, MAX_SPEED), np.empty(6)
+
+    def _scalar_observe_terminated(self, after: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``observe`` and ``terminated`` of the state ``after`` (qpos), on Python floats."""
+        low, high, qvel = self._speed_bounds
+        np.maximum(self._qvel, low, out=qvel)
+        np.minimum(qvel, high, out=qvel)
+        _, height, torso, thigh, leg, foot = after.tolist()
+        healthy = (
+            height > MIN_HEIGHT
+            and abs(torso) < _MAX_ANGLE
+            and abs(thigh) < _MAX_ANGLE
+            and abs(leg) < _MAX_ANGLE
+            and abs(foot) < _MAX_ANGLE
+        )
+        return np.concatenate((after[1:], qvel)), not healthy
+
+
+class MOHopperEnv(_Hopper):
+    r"""
+    ## Description
+    The Hopper of gymnasium (a planar one-legged robot: torso, thigh, leg and foot) as used by
+    PGMORL (Xu et al., ICML 2020) and PG-Meta-MORL, with stronger, damped joints and two
+    objectives: running speed and jumping height.
+
     ## Action Space
     `Box([-2, -2, -4], [2, 2, 4], (3,), float32)`: torques on the thigh, leg and foot hinges
     (gears 200, 200, 300). Actions are clipped to the box.
@@ -86,9 +130,20 @@ _COMMON_DOC = r"""
     `Box(-inf, inf, (11,), float64)`: `qpos[1:]` (5: torso height, torso angle, thigh, leg and
     foot angles), then `qvel` (6, each clipped to $[-10, 10]$). The x position is left out and
     given in `info["x_position"]`.
-"""
 
-_START_END_DOC = r"""
+    ## Rewards
+    With $v = (x_{after} - x_{before}) / dt$ the torso's forward velocity ($dt = 5 \times 0.002
+    = 0.01$), $z$ the torso height after the step and $a$ the clipped action:
+
+    | Objective | Definition                                              | Sum of `info` terms    |
+    |-----------|---------------------------------------------------------|------------------------|
+    | 0: run    | $1.5 v + 1 - 2 \cdot 10^{-4} \lVert a \rVert^2$         | forward + alive + ctrl |
+    | 1: jump   | $12 (z - 1.25) + 1 - 2 \cdot 10^{-4} \lVert a \rVert^2$ | height + alive + ctrl  |
+
+    (`info` holds each term `t` as `info["reward_t"]`; the objective is their sum, computed in
+    the order shown, so the terms add up exactly.) `reward_space` is `Box(-inf, inf, (2,),
+    float64)`. `info` also holds `x_position`, `x_velocity` ($v$) and `height` ($z$).
+
     ## Starting State
     The model's rest state (`qpos = [0, 1.25, 0, 0, 0, 0]`, `qvel` all 0), deterministic as in
     PGMORL, plus $\mathcal{U}[-s, s]$ noise on every `qpos` and `qvel` entry with
@@ -108,74 +163,66 @@ _START_END_DOC = r"""
 
     and the rendering arguments of gymnasium's MuJoCo envs (`render_mode`, `width`,
     `height`, `camera_id`, `camera_name`).
-"""
 
-_MODEL_DOC = """Model: gymnasium's `hopper.xml` with PGMORL's changes (joint damping 40, no
-      joint limits, ctrlrange +-2/+-2/+-4 with gears 200/200/300, foot frame, 80 x 80 floor;
-      see `mo_mujoco_envs.models`)."""
-
-
-class MOHopperEnv(MOMujocoEnv):
-    __doc__ = (
-        r"""
-    ## Description
-    The Hopper of gymnasium (a planar one-legged robot: torso, thigh, leg and foot) as used by
-    PGMORL (Xu et al., ICML 2020) and PG-Meta-MORL, with stronger, damped joints and two
-    objectives: running speed and jumping height.
-"""
-        + _COMMON_DOC
-        + r"""
-    ## Rewards
-    With $v = (x_{after} - x_{before}) / dt$ the torso's forward velocity ($dt = 5 \times 0.002
-    = 0.01$), $z$ the torso height after the step and $a$ the clipped action:
-
-    | Objective | Definition                                              | Sum of `info` terms    |
-    |-----------|---------------------------------------------------------|------------------------|
-    | 0: run    | $1.5 v + 1 - 2 \cdot 10^{-4} \lVert a \rVert^2$         | forward + alive + ctrl |
-    | 1: jump   | $12 (z - 1.25) + 1 - 2 \cdot 10^{-4} \lVert a \rVert^2$ | height + alive + ctrl  |
-
-    (`info` holds each term `t` as `info["reward_t"]`; the objective is their sum, computed in
-    the order shown, so the terms add up exactly.) `reward_space` is `Box(-inf, inf, (2,),
-    float64)`. `info` also holds `x_position`, `x_velocity` ($v$) and `height` ($z$).
-"""
-        + _START_END_DOC
-        + f"""
     ## Version History
     * v2 (this package): PGMORL's `MO-Hopper-v2` on the official `mujoco` bindings.
-      {_MODEL_DOC} Differences from the original: the reward is a vector (PGMORL returned 0
-      and put the objectives in `info["obj"]`); simulation results differ in the last digits
-      from mujoco-py / MuJoCo 2.0.
+      Model: gymnasium's `hopper.xml` with PGMORL's changes (joint damping 40, no joint
+      limits, ctrlrange +-2/+-2/+-4 with gears 200/200/300, foot frame, 80 x 80 floor; see
+      `mo_mujoco_envs.models`). Differences from the original: the reward is a vector (PGMORL
+      returned 0 and put the objectives in `info["obj"]`); simulation results differ in the
+      last digits from mujoco-py / MuJoCo 2.0.
     """
-    )
 
-    model_spec = staticmethod(models.hopper_spec)
-    frame_skip = 5
     reward_terms: ClassVar[RewardTerms] = {
         "run": ("reward_forward", "reward_alive", "reward_ctrl"),
         "jump": ("reward_height", "reward_alive", "reward_ctrl"),
     }
     reward_bounds: ClassVar[RewardBounds] = {"run": (-np.inf, np.inf), "jump": (-np.inf, np.inf)}
-    default_camera_config: ClassVar[dict[str, Any]] = {
-        "trackbodyid": 2,
-        "distance": 3.0,
-        "lookat": np.array((0.0, 0.0, 1.15)),
-        "elevation": -20.0,
-    }
     objectives = staticmethod(objectives_v2)
-    observe = staticmethod(observe)
-    terminated = staticmethod(terminated)
+
+    def _outcome(
+        self, ctrl: np.ndarray, sq: float
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        # objectives_v2 on Python floats; see mo_mujoco_envs.base
+        after = self._qpos.copy()
+        x_after, z_after = after.item(0), after.item(1)
+        x_velocity = (x_after - self._before.item(0)) / self.dt
+        self._before = after
+        forward = 1.5 * x_velocity
+        height = 12.0 * (z_after - INIT_HEIGHT)
+        reward_ctrl = -2e-4 * sq
+        info = {
+            "reward_forward": forward,
+            "reward_height": height,
+            "reward_alive": 1.0,
+            "reward_ctrl": reward_ctrl,
+            "x_position": x_after,
+            "x_velocity": x_velocity,
+            "height": z_after,
+        }
+        reward = np.empty(2)
+        reward[0] = forward + 1.0 + reward_ctrl
+        reward[1] = height + 1.0 + reward_ctrl
+        obs, terminated = self._scalar_observe_terminated(after)
+        return obs, reward, terminated, info
 
 
-class MOHopperV3Env(MOMujocoEnv):
-    __doc__ = (
-        r"""
+class MOHopperV3Env(_Hopper):
+    r"""
     ## Description
     The Hopper of gymnasium (a planar one-legged robot: torso, thigh, leg and foot) as used by
     PGMORL (Xu et al., ICML 2020) and PG-Meta-MORL, with stronger, damped joints and three
     objectives: running speed, jumping height and energy efficiency.
-"""
-        + _COMMON_DOC
-        + r"""
+
+    ## Action Space
+    `Box([-2, -2, -4], [2, 2, 4], (3,), float32)`: torques on the thigh, leg and foot hinges
+    (gears 200, 200, 300). Actions are clipped to the box.
+
+    ## Observation Space
+    `Box(-inf, inf, (11,), float64)`: `qpos[1:]` (5: torso height, torso angle, thigh, leg and
+    foot angles), then `qvel` (6, each clipped to $[-10, 10]$). The x position is left out and
+    given in `info["x_position"]`.
+
     ## Rewards
     With $v = (x_{after} - x_{before}) / dt$ the torso's forward velocity ($dt = 5 \times 0.002
     = 0.01$), $z$ the torso height after the step and $a$ the clipped action:
@@ -190,19 +237,38 @@ class MOHopperV3Env(MOMujocoEnv):
     the order shown, so the terms add up exactly.) `reward_space` is `Box([-inf, -inf, -19],
     [inf, inf, 5], (3,), float64)`. `info` also holds `x_position`, `x_velocity` ($v$) and
     `height` ($z$).
-"""
-        + _START_END_DOC
-        + f"""
+
+    ## Starting State
+    The model's rest state (`qpos = [0, 1.25, 0, 0, 0, 0]`, `qvel` all 0), deterministic as in
+    PGMORL, plus $\mathcal{U}[-s, s]$ noise on every `qpos` and `qvel` entry with
+    `reset_noise_scale` $s$ (default 0).
+
+    ## Episode End
+    ### Termination
+    When the hopper is unhealthy: its height `qpos[1]` is at most 0.4, or one of the torso,
+    thigh, leg and foot angles `qpos[2:6]` reaches $\pm 90°$ (or the state is NaN).
+    ### Truncation
+    After 500 steps (`max_episode_steps` of the registry).
+
+    ## Arguments
+    | Parameter           | Type      | Default | Description                           |
+    |---------------------|-----------|---------|---------------------------------------|
+    | `reset_noise_scale` | **float** | `0`     | Half-width of the uniform reset noise |
+
+    and the rendering arguments of gymnasium's MuJoCo envs (`render_mode`, `width`,
+    `height`, `camera_id`, `camera_name`).
+
     ## Version History
     * v3 (this package): PGMORL's `MO-Hopper-v3` on the official `mujoco` bindings.
-      {_MODEL_DOC} Differences from the original: the reward is a vector (PGMORL's `step`
-      returned a variable it never assigned, and put the objectives in `info["obj"]`);
-      simulation results differ in the last digits from mujoco-py / MuJoCo 2.0.
+      Model: gymnasium's `hopper.xml` with PGMORL's changes (joint damping 40, no joint
+      limits, ctrlrange +-2/+-2/+-4 with gears 200/200/300, foot frame, 80 x 80 floor; see
+      `mo_mujoco_envs.models`). Differences from the original: the reward is a vector
+      (PGMORL's `step` returned a variable it never assigned, and put the objectives in
+      `info["obj"]`); simulation results differ in the last digits from mujoco-py / MuJoCo
+      2.0. The id is PGMORL's name for the 3-objective variant, not a newer version of
+      `mo-Hopper-v2`: the registry marks it so, and gymnasium does not call v2 out of date.
     """
-    )
 
-    model_spec = staticmethod(models.hopper_spec)
-    frame_skip = 5
     reward_terms: ClassVar[RewardTerms] = {
         "run": ("reward_forward", "reward_alive"),
         "jump": ("reward_height", "reward_alive"),
@@ -214,7 +280,32 @@ class MOHopperV3Env(MOMujocoEnv):
         "jump": (-np.inf, np.inf),
         "energy": (-19.0, 5.0),
     }
-    default_camera_config = MOHopperEnv.default_camera_config
     objectives = staticmethod(objectives_v3)
-    observe = staticmethod(observe)
-    terminated = staticmethod(terminated)
+
+    def _outcome(
+        self, ctrl: np.ndarray, sq: float
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        # objectives_v3 on Python floats; see mo_mujoco_envs.base
+        after = self._qpos.copy()
+        x_after, z_after = after.item(0), after.item(1)
+        x_velocity = (x_after - self._before.item(0)) / self.dt
+        self._before = after
+        forward = 1.5 * x_velocity
+        height = 12.0 * (z_after - INIT_HEIGHT)
+        reward_ctrl = -sq
+        info = {
+            "reward_forward": forward,
+            "reward_height": height,
+            "reward_alive": 1.0,
+            "reward_energy_offset": 4.0,
+            "reward_ctrl": reward_ctrl,
+            "x_position": x_after,
+            "x_velocity": x_velocity,
+            "height": z_after,
+        }
+        reward = np.empty(3)
+        reward[0] = forward + 1.0
+        reward[1] = height + 1.0
+        reward[2] = 4.0 + reward_ctrl + 1.0
+        obs, terminated = self._scalar_observe_terminated(after)
+        return obs, reward, terminated, info

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
 
 from mo_mujoco_envs import models
-from mo_mujoco_envs.base import Fields, MOMujocoEnv, RewardBounds, RewardTerms
+from mo_mujoco_envs.base import Fields, MOMujocoEnv, RewardBounds, RewardTerms, check_bool
 
 __all__ = ["MOHumanoidEnv", "objectives"]
 
@@ -55,7 +56,8 @@ class MOHumanoidEnv(MOMujocoEnv):
     `Box(-inf, inf, (376,), float64)`, the layout of gym's Humanoid-v2: `qpos[2:]` (22),
     `qvel` (23), `cinert` (14 x 10), `cvel` (14 x 6), `qfrc_actuator` (23) and `cfrc_ext`
     (14 x 6), the body-indexed fields including the world body. All of them describe the state
-    after the step (`mj_forward` runs after stepping).
+    after the step (`mj_forward` runs after stepping). With `contact_forces=False` the last
+    84 entries (`cfrc_ext`) are 0, as they were under PGMORL's MuJoCo 2.0.
 
     ## Rewards
     With $v = (c_{after} - c_{before}) / dt$ the forward velocity of the centre of mass $c$
@@ -83,9 +85,17 @@ class MOHumanoidEnv(MOMujocoEnv):
     After 1000 steps (`max_episode_steps` of the registry).
 
     ## Arguments
-    | Parameter           | Type      | Default | Description                           |
-    |---------------------|-----------|---------|---------------------------------------|
-    | `reset_noise_scale` | **float** | `0.01`  | Half-width of the uniform reset noise |
+    | Parameter           | Type      | Default | Description                                 |
+    |---------------------|-----------|---------|---------------------------------------------|
+    | `reset_noise_scale` | **float** | `0.01`  | Half-width of the uniform reset noise       |
+    | `contact_forces`    | **bool**  | `True`  | The observation carries the real `cfrc_ext` |
+    |                     |           |         | contact forces; `False` gives PGMORL's 0s   |
+
+    `contact_forces=False` reproduces the observation PGMORL trained on: under MuJoCo 2.0,
+    which mujoco-py wrapped, `mj_step` no longer computed `cfrc_ext`, so those 84 entries were
+    all zero (gym issues 1541 and 1711); MuJoCo >= 2.2 computes them when a sensor needs them,
+    and this model carries one. The dynamics are the same either way, and the observation
+    keeps its 376 entries. Both `gymnasium.make` and `gymnasium.make_vec` take the option.
 
     and the rendering arguments of gymnasium's MuJoCo envs (`render_mode`, `width`,
     `height`, `camera_id`, `camera_name`).
@@ -97,8 +107,9 @@ class MOHumanoidEnv(MOMujocoEnv):
       returned 0 and put the objectives in `info["obj"]`); the observation and the centre of
       mass describe the state after the step, where mujoco-py left them from the last RK4
       stage of `mj_step`; `cfrc_ext` holds the contact forces, which were all zero under
-      MuJoCo 2.0 (gym issue 1541); a NaN state terminates; simulation results differ in the
-      last digits from mujoco-py / MuJoCo 2.0.
+      MuJoCo 2.0 (gym issues 1541, 1711; `contact_forces=False` restores the zeros); a NaN
+      state terminates; simulation results differ in the last digits from mujoco-py /
+      MuJoCo 2.0.
     """
 
     model_spec = staticmethod(models.humanoid_spec)
@@ -121,6 +132,19 @@ class MOHumanoidEnv(MOMujocoEnv):
     }
     objectives = staticmethod(objectives)
 
+    def __init__(self, *, contact_forces: bool = True, **kwargs: Any) -> None:
+        super().__init__(contact_forces=contact_forces, **kwargs)
+        self.contact_forces = bool(contact_forces)
+
+    @classmethod
+    def bind_fields(
+        cls, fields: dict[str, np.ndarray], *, contact_forces: bool = True
+    ) -> dict[str, np.ndarray]:
+        if check_bool(contact_forces, "contact_forces"):
+            return fields
+        # a constant the observation reads in place of MjData's contact forces
+        return {**fields, "cfrc_ext": np.zeros(fields["cfrc_ext"].shape)}
+
     @staticmethod
     def observe(fields: Fields) -> np.ndarray:
         batch = fields["qpos"].shape[:-1]
@@ -139,3 +163,41 @@ class MOHumanoidEnv(MOMujocoEnv):
     def terminated(fields: Fields) -> np.ndarray:
         height = fields["qpos"].T[2]
         return ~((HEIGHT_RANGE[0] <= height) & (height <= HEIGHT_RANGE[1]))
+
+    @cached_property
+    def _views(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, np.ndarray]]:
+        # the observed parts, flattened, and the parts of a snapshot, as views of the bound
+        # fields (of MjData, but for a zero cfrc_ext)
+        fields = self._fields
+        names = ("qpos", "qvel", "cinert", "cvel", "qfrc_actuator", "cfrc_ext")
+        observed = tuple(fields[name].reshape(-1) for name in names)
+        observed = (observed[0][2:], *observed[1:])
+        # a copy instead of a view would freeze the observation at its first value
+        assert all(map(np.shares_memory, observed, (fields[name] for name in names)))
+        return observed, (fields["qpos"], fields["subtree_com"][0])
+
+    def _outcome(
+        self, ctrl: np.ndarray, sq: float
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        # objectives and terminated on Python floats; see mo_mujoco_envs.base
+        observed, snapshot = self._views
+        after = np.concatenate(snapshot)
+        com_x, height = after.item(-3), after.item(2)
+        x_velocity = (com_x - self._before.item(-3)) / self.dt
+        self._before = after
+        forward = 1.25 * x_velocity
+        reward_ctrl = -4.0 * sq
+        info = {
+            "reward_forward": forward,
+            "reward_alive": 3.0,
+            "reward_energy_offset": 3.0,
+            "reward_ctrl": reward_ctrl,
+            "x_position": com_x,
+            "x_velocity": x_velocity,
+            "height": height,
+        }
+        reward = np.empty(2)
+        reward[0] = forward + 3.0
+        reward[1] = 3.0 + reward_ctrl + 3.0
+        terminated = not (HEIGHT_RANGE[0] <= height <= HEIGHT_RANGE[1])
+        return np.concatenate(observed), reward, terminated, info

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -101,3 +102,29 @@ class MOSwimmerEnv(MOMujocoEnv):
     @staticmethod
     def observe(fields: Fields) -> np.ndarray:
         return np.concatenate((fields["qpos"][..., 2:], fields["qvel"]), axis=-1)
+
+    @cached_property
+    def _observed(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._qpos[2:], self._qvel
+
+    def _outcome(
+        self, ctrl: np.ndarray, sq: float
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        # objectives on Python floats; see mo_mujoco_envs.base
+        after = self._qpos.copy()
+        x_after = after.item(0)
+        x_velocity = (x_after - self._before.item(0)) / self.dt
+        self._before = after
+        reward_ctrl = -0.15 * sq
+        info = {
+            "reward_forward": x_velocity,
+            "reward_energy_offset": 0.3,
+            "reward_ctrl": reward_ctrl,
+            "x_position": x_after,
+            "y_position": after.item(1),
+            "x_velocity": x_velocity,
+        }
+        reward = np.empty(2)
+        reward[0] = x_velocity
+        reward[1] = 0.3 + reward_ctrl
+        return np.concatenate(self._observed), reward, False, info

@@ -51,7 +51,7 @@ def _is_int(value: Any) -> bool:
 
 def _positive_int(value: Any, name: str) -> int:
     if not _is_int(value) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
     return int(value)
 
 
@@ -78,6 +78,22 @@ class MOMujocoVectorEnv(VectorEnv):
         Steps after which an episode is truncated; default the registry's (500, Humanoid 1000).
     reset_noise_scale : float, optional
         As for the single env.
+    **options
+        The robot's own keyword options, as for the single env (Humanoid: ``contact_forces``).
+
+    Attributes
+    ----------
+    env_class : type of MOMujocoEnv
+        The robot.
+    clip_actions : bool
+        ``env_class.clip_actions``: whether ``step`` clips the actions to the action box
+        before they reach the simulation and the objectives (Humanoid: False, its energy
+        objective penalises the actions as given). Training code reads it to let the
+        environment decide whether actions are clipped.
+    env_options : dict
+        The robot options given, e.g. ``{"contact_forces": False}``.
+    max_episode_steps, num_threads, reset_noise_scale, autoreset_mode
+        As given, defaults resolved.
 
     Notes
     -----
@@ -96,10 +112,12 @@ class MOMujocoVectorEnv(VectorEnv):
         num_threads: int | None = None,
         max_episode_steps: int | None = None,
         reset_noise_scale: float | None = None,
+        **options: Any,
     ) -> None:
         if not (isinstance(env_class, type) and issubclass(env_class, MOMujocoEnv)):
-            raise ValueError(f"env_class must be a subclass of MOMujocoEnv, got {env_class!r}")
+            raise ValueError(f"env_class: expected a subclass of MOMujocoEnv, got {env_class!r}")
         self.env_class = env_class
+        self.clip_actions = env_class.clip_actions
         self.num_envs = _positive_int(num_envs, "num_envs")
         try:
             mode = AutoresetMode(autoreset_mode)
@@ -107,7 +125,7 @@ class MOMujocoVectorEnv(VectorEnv):
             mode = None
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(
-                "autoreset_mode must be AutoresetMode.NEXT_STEP or AutoresetMode.SAME_STEP "
+                "autoreset_mode: expected AutoresetMode.NEXT_STEP or AutoresetMode.SAME_STEP "
                 f"(or 'NextStep', 'SameStep'), got {autoreset_mode!r}"
             )
         self.autoreset_mode = mode
@@ -127,7 +145,10 @@ class MOMujocoVectorEnv(VectorEnv):
         self._batch = mujoco.batch.Batch(
             self.model, self.num_envs, nthread=self.num_threads, persistent=True
         )
-        self._fields = {name: self._batch.bind(name) for name in env_class.fields}
+        self._fields = env_class.bind_fields(
+            {name: self._batch.bind(name) for name in env_class.fields}, **options
+        )
+        self.env_options = dict(options)
         self._qpos = self._batch.bind("qpos")
         self._qvel = self._batch.bind("qvel")
         self._ctrl = self._batch.bind("ctrl")
@@ -181,11 +202,11 @@ class MOMujocoVectorEnv(VectorEnv):
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != (n, *self._action_low.shape):
             raise ValueError(
-                f"actions must have shape {(n, *self._action_low.shape)}, got {actions.shape}"
+                f"actions: expected shape {(n, *self._action_low.shape)}, got {actions.shape}"
             )
         if not np.isfinite(actions).all():
             rows = np.flatnonzero(~np.isfinite(actions).all(axis=1)).tolist()
-            raise ValueError(f"actions must be finite; rows {rows} are not")
+            raise ValueError(f"actions: expected finite values, got non-finite rows {rows}")
         if env_class.clip_actions:
             actions = np.clip(actions, self._action_low, self._action_high)
         self._ctrl[...] = actions
@@ -244,9 +265,7 @@ class MOMujocoVectorEnv(VectorEnv):
             return [int(seed) + i for i in range(self.num_envs)]
         seeds = list(seed)
         if len(seeds) != self.num_envs:
-            raise ValueError(
-                f"seed must be an int or a list of {self.num_envs} seeds, got {seed!r}"
-            )
+            raise ValueError(f"seed: expected an int or a list of {self.num_envs} seeds, got {seed!r}")
         return seeds
 
     def _reset_envs(self, ids: np.ndarray) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -124,3 +125,38 @@ class MOWalker2dEnv(MOMujocoEnv):
             & (angle < ANGLE_RANGE[1])
         )
         return ~healthy
+
+    @cached_property
+    def _speed_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # (-10, 10) as arrays, which ufuncs take faster than Python floats, and the buffer
+        # of the clipped velocities
+        return np.full(9, -MAX_SPEED), np.full(9, MAX_SPEED), np.empty(9)
+
+    def _outcome(
+        self, ctrl: np.ndarray, sq: float
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        # objectives, observe and terminated on Python floats; see mo_mujoco_envs.base
+        after = self._qpos.copy()
+        x_after, height, angle = after.item(0), after.item(1), after.item(2)
+        x_velocity = (x_after - self._before.item(0)) / self.dt
+        self._before = after
+        reward_ctrl = -sq
+        info = {
+            "reward_forward": x_velocity,
+            "reward_alive": 1.0,
+            "reward_energy_offset": 4.0,
+            "reward_ctrl": reward_ctrl,
+            "x_position": x_after,
+            "x_velocity": x_velocity,
+            "height": height,
+        }
+        reward = np.empty(2)
+        reward[0] = x_velocity + 1.0
+        reward[1] = 4.0 + reward_ctrl + 1.0
+        low, high, qvel = self._speed_bounds
+        np.maximum(self._qvel, low, out=qvel)
+        np.minimum(qvel, high, out=qvel)
+        healthy = (
+            HEIGHT_RANGE[0] < height < HEIGHT_RANGE[1] and ANGLE_RANGE[0] < angle < ANGLE_RANGE[1]
+        )
+        return np.concatenate((after[1:], qvel)), reward, not healthy, info
