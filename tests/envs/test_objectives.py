@@ -198,19 +198,22 @@ EXTREMES = [0.0, -0.0, 1e300, np.nan, np.inf, -np.inf]
 
 
 def random_state(env, rng, edges):
-    """Random contents for every field the robot reads, a random reference snapshot and
-    random controls, with extreme and edge values mixed in."""
-    values = EXTREMES + edges
-    data = env.unwrapped.data
+    """Random contents for every field the robot reads (near the rest pose, mostly healthy), a
+    random reference snapshot and random controls, with edge and extreme values mixed in."""
+    data, model = env.unwrapped.data, env.unwrapped.model
 
     def spiced(array):
-        mask = rng.random(array.shape) < 0.15
-        array[mask] = rng.choice(values, size=int(mask.sum()))
+        mask = rng.random(array.shape) < 0.1
+        pool = edges if edges and rng.random() < 0.7 else EXTREMES
+        array[mask] = rng.choice(pool, size=int(mask.sum()))
         return array
 
+    centre = {"qpos": model.qpos0, "qvel": 0.0}
+    scale = {"qpos": 0.3, "qvel": 8.0}  # qvel around the observation's +-10 clip
     for name in type(env.unwrapped).fields:
         field = getattr(data, name)
-        field[...] = spiced(rng.normal(scale=2.0, size=field.shape))
+        noise = rng.normal(scale=scale.get(name, 2.0), size=field.shape)
+        field[...] = spiced(centre.get(name, 0.0) + noise)
     snapshot = env.unwrapped.snapshot(env.unwrapped._fields)
     before = spiced(snapshot + rng.normal(scale=0.1, size=snapshot.shape))
     low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
@@ -242,7 +245,7 @@ def test_scalar_outcome_is_bit_identical_to_the_batched_functions(env_id, kwargs
     rng = np.random.default_rng(0)
     scalar, generic, inputs = [], [], []
     with np.errstate(all="ignore"):  # the extremes overflow, in both paths alike
-        for _ in range(300):
+        for _ in range(500):
             before = random_state(env, rng, EDGES[env_id])
             ctrl = data.ctrl.copy()
             sq = ctrl.dot(ctrl).item()  # as step computes it
