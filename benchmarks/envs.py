@@ -1,39 +1,46 @@
-"""Throughput of the PGMORL environments: single env, vector envs, and MuJoCo's own limits.
+"""Throughput of the PGMORL environments against MuJoCo's own limits.
 
-Prints one table of env-steps per second (control steps, times copies, per wall-clock second)
-for each env id given (default ``mo-HalfCheetah-v2``, the cheapest physics and so the hardest
-case for Python overhead):
+The first table (issue 10, target 5) times, for each env id given (default: all seven), one
+single env against raw physics, with float64 and with float32 actions (the action space's
+dtype), side by side in one run:
 
-- ``raw mj_step``: ``mj_step(model, data, nstep=frame_skip)`` in a Python loop on our model,
-  writing the controls: the limit of any single env;
-- ``ours, unwrapped`` and ``ours, gymnasium.make``: our single env, bare and with the wrappers
-  of ``gymnasium.make`` (order enforcing, time limit);
-- ``gymnasium <id>`` / ``MO-Gymnasium <id>``: the nearest stock envs (MO-Gymnasium only if
-  installed; it is a test-only dependency);
-- ``SyncVectorEnv x8``: gymnasium's synchronous vector env over 8 of ours (MO-Gymnasium's
-  ``MOSyncVectorEnv``, the same class with room for vector rewards, when installed);
-- ``ours, batched xN``: :class:`mo_mujoco_envs.vector.MOMujocoVectorEnv` with N = 8, 16, 32;
-- ``mujoco.rollout open loop x16``: one ``mujoco.rollout`` call over a whole precomputed
-  control sequence for 16 copies on 2 threads, the limit of batched stepping.
+- ``raw mj_step``: ``mj_step(model, data, frame_skip)`` on our model in a Python loop writing
+  the controls, resetting where the env's episodes end, to the same start states: the very
+  states the env visits, so that both pay for the same contacts. It is the limit of any single
+  env of this model;
+- ``unwrapped``: our env itself; ``gymnasium.make``: with the wrappers ``make`` adds
+  (``TimeLimit``, ``OrderEnforcing``; the passive checker is disabled by the registration).
 
-Ratios are to ``raw mj_step`` for single envs and to the open-loop rollout for vector envs.
-Times are wall-clock (the vector envs use 2 threads, so CPU time would mislead), the best of
-several rounds that run every row in turn, because the machine may be shared; run it twice and
-keep the better.
+Every row's final state is checked bit for bit against the env's, so all rows simulate the
+same trajectory. The ratios are env-steps/s over raw env-steps/s, on the CPU time of the
+thread (``time.thread_time``: the machine is shared, and wall-clock time would charge other
+processes' load to whichever row it fell on), the best of several rounds that run every row
+in turn. The overhead column is the gymnasium.make path's cost per step beyond the physics.
 
-    python benchmarks/envs.py [--env mo-Hopper-v3 ...] [--steps 1000] [--repeats 7]
+``--peers`` adds, per env, the nearest stock envs (gymnasium's, and MO-Gymnasium's if
+installed; other models, so only a rough comparison), gymnasium's ``SyncVectorEnv`` over 8 of
+ours (MO-Gymnasium's ``MOSyncVectorEnv`` when installed), our batched
+:class:`mo_mujoco_envs.vector.MOMujocoVectorEnv` with N = 8, 16, 32 and one ``mujoco.rollout``
+call over a precomputed control sequence for 16 copies on 2 threads, the limit of batched
+stepping. Those rows are timed on the wall clock (the vector envs run 2 threads); single envs
+are compared with raw ``mj_step``, vector envs with the open-loop rollout.
+
+    python benchmarks/envs.py [--env mo-Hopper-v3 ...] [--steps 1000] [--repeats 9] [--peers]
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import datetime
 import os
+import platform
 import sys
 import tempfile
 import time
 import warnings
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 
 import gymnasium
 import mujoco
@@ -53,6 +60,155 @@ NEAREST = {
     "mo-Humanoid-v2": ("Humanoid-v5", "mo-humanoid-v5"),
 }
 ROLLOUT_COPIES = 16
+DTYPES = (np.float64, np.float32)
+
+
+@dataclass
+class Plan:
+    """The trajectory an env follows under ``actions``: where its episodes end, the start
+    state of each episode, the controls it applies and the state it ends in."""
+
+    actions: np.ndarray
+    ends: list[bool]
+    starts: list[tuple[np.ndarray, np.ndarray]]
+    controls: np.ndarray
+    final_qpos: np.ndarray
+
+
+def plan_episodes(env_id: str, actions: np.ndarray) -> Plan:
+    env = gymnasium.make(env_id)
+    data = env.unwrapped.data
+    env.reset(seed=0)
+    starts, ends = [(data.qpos.copy(), data.qvel.copy())], []
+    for action in actions:
+        *_, terminated, truncated, _ = env.step(action)
+        ends.append(terminated or truncated)
+        if ends[-1]:
+            env.reset()
+            starts.append((data.qpos.copy(), data.qvel.copy()))
+    controls = np.asarray(actions, dtype=np.float64)
+    if env.unwrapped.clip_actions:
+        controls = np.clip(controls, *env.unwrapped.model.actuator_ctrlrange.T)
+    return Plan(actions, ends, starts, controls, data.qpos.copy())
+
+
+def raw_physics_runner(env_class: type, plan: Plan) -> tuple[Callable[[], None], Callable]:
+    model = env_class.build_model()
+    data = mujoco.MjData(model)
+    frame_skip = env_class.frame_skip
+
+    def restart(qpos: np.ndarray, qvel: np.ndarray) -> None:
+        mujoco.mj_resetData(model, data)
+        data.qpos[:] = qpos
+        data.qvel[:] = qvel
+        mujoco.mj_forward(model, data)
+
+    def run() -> None:
+        starts = iter(plan.starts)
+        restart(*next(starts))
+        for control, end in zip(plan.controls, plan.ends, strict=True):
+            data.ctrl[:] = control
+            mujoco.mj_step(model, data, frame_skip)
+            if end:
+                restart(*next(starts))
+
+    return run, lambda: data.qpos
+
+
+def single_env_runner(env: gymnasium.Env, plan: Plan) -> tuple[Callable[[], None], Callable]:
+    def run() -> None:
+        env.reset(seed=0)
+        for action, end in zip(plan.actions, plan.ends, strict=True):
+            env.step(action)
+            if end:
+                env.reset()
+
+    return run, lambda: env.unwrapped.data.qpos
+
+
+def own_episodes_runner(env: gymnasium.Env, actions: np.ndarray) -> Callable[[], None]:
+    """A stock env, following its own episode ends."""
+
+    def run() -> None:
+        env.reset(seed=0)
+        for action in actions:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+
+    return run
+
+
+def best_times(
+    runners: dict[str, Callable[[], None]], repeats: int, clock: Callable[[], float]
+) -> dict[str, float]:
+    """The best of ``repeats`` rounds per runner (after a warm-up run); each round runs every
+    runner in turn, so that a burst of load from other processes cannot penalise one row alone.
+    """
+    for run in runners.values():
+        run()
+    best = dict.fromkeys(runners, np.inf)
+    for _ in range(repeats):
+        for label, run in runners.items():
+            start = clock()
+            run()
+            best[label] = min(best[label], clock() - start)
+    return best
+
+
+def target_row(env_id: str, steps: int, repeats: int) -> dict[str, float]:
+    """env-steps/s of raw physics and of our single env, per action dtype, on the same states."""
+    env = gymnasium.make(env_id)
+    env_class = type(env.unwrapped)
+    space = env.action_space
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(space.low, space.high, size=(steps, *space.shape)).astype(np.float64)
+    runners = {}
+    for dtype in DTYPES:
+        name = np.dtype(dtype).name
+        plan = plan_episodes(env_id, actions.astype(dtype))
+        for label, (run, final) in {
+            f"raw {name}": raw_physics_runner(env_class, plan),
+            f"unwrapped {name}": single_env_runner(env.unwrapped, plan),
+            f"make {name}": single_env_runner(env, plan),
+        }.items():
+            run()  # every row simulates the same trajectory
+            if final().tobytes() != plan.final_qpos.tobytes():
+                raise RuntimeError(f"{env_id}, {label}: the run left the env's trajectory")
+            runners[label] = run
+    times = best_times(runners, repeats, time.thread_time)
+    return {label: steps / seconds for label, seconds in times.items()}
+
+
+def print_target_table(rows: dict[str, dict[str, float]], repeats: int) -> None:
+    print(
+        f"\nsingle env vs raw mj_step of the same model and states (thread CPU time, best of "
+        f"{repeats} interleaved rounds); target: every ratio >= 0.80x"
+    )
+    header = (
+        f"{'env':<18}  {'raw f64/s':>9}  {'raw f32/s':>9}  {'unwrapped f64':>13}  "
+        f"{'unwrapped f32':>13}  {'make f64':>8}  {'make f32':>8}  {'make overhead/step':>18}"
+    )
+    print(header)
+    print("-" * len(header))
+    for env_id, rate in rows.items():
+        ratios = [
+            rate[f"{kind} {dtype}"] / rate[f"raw {dtype}"]
+            for kind in ("unwrapped", "make")
+            for dtype in ("float64", "float32")
+        ]
+        overhead = [
+            1e6 * (1.0 / rate[f"make {dtype}"] - 1.0 / rate[f"raw {dtype}"])
+            for dtype in ("float64", "float32")
+        ]
+        print(
+            f"{env_id:<18}  {rate['raw float64']:>9,.0f}  {rate['raw float32']:>9,.0f}  "
+            f"{ratios[0]:>12.2f}x  {ratios[1]:>12.2f}x  {ratios[2]:>7.2f}x  {ratios[3]:>7.2f}x  "
+            f"{overhead[0]:>6.1f} / {overhead[1]:>4.1f} µs"
+        )
+
+
+# --- --peers ------------------------------------------------------------------------------
 
 
 @contextlib.contextmanager
@@ -77,23 +233,6 @@ def quiet_stock_assets() -> Iterator[None]:
             os.chdir(cwd)
 
 
-def timed(run: Callable[[], None]) -> float:
-    start = time.perf_counter()
-    run()
-    return time.perf_counter() - start
-
-
-def single_env_runner(env: gymnasium.Env, actions: np.ndarray) -> Callable[[], None]:
-    def run() -> None:
-        env.reset(seed=0)
-        for action in actions:
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                env.reset()
-
-    return run
-
-
 def vector_env_runner(envs: gymnasium.vector.VectorEnv, actions: np.ndarray) -> Callable:
     def run() -> None:
         envs.reset(seed=0)
@@ -103,21 +242,7 @@ def vector_env_runner(envs: gymnasium.vector.VectorEnv, actions: np.ndarray) -> 
     return run
 
 
-def raw_physics_runner(env_class, actions: np.ndarray) -> Callable[[], None]:
-    model = env_class.build_model()
-    data = mujoco.MjData(model)
-    controls = np.clip(actions, *model.actuator_ctrlrange.T)  # the envs' clipping, done ahead
-
-    def run() -> None:
-        mujoco.mj_resetData(model, data)
-        for control in controls:
-            data.ctrl[:] = control
-            mujoco.mj_step(model, data, nstep=env_class.frame_skip)
-
-    return run
-
-
-def open_loop_rollout_runner(env_class, steps: int, rng: np.random.Generator) -> Callable:
+def open_loop_rollout_runner(env_class: type, steps: int, rng: np.random.Generator) -> Callable:
     model = env_class.build_model()
     data = mujoco.MjData(model)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -163,23 +288,18 @@ def stock_single_envs(env_id: str) -> list[tuple[str, gymnasium.Env]]:
     return envs
 
 
-def benchmark(env_id: str, steps: int, repeats: int) -> list[tuple[str, float, str]]:
-    """Rows (label, env-steps/s, ratio text) for ``env_id``.
-
-    The rows are measured in interleaved rounds, each row's best round kept, so that a burst
-    of load from other processes cannot penalise one row alone.
-    """
+def peer_rows(env_id: str, steps: int, repeats: int) -> list[tuple[str, float, str]]:
+    """Rows (label, env-steps/s, ratio text) of the peers of ``env_id``, on the wall clock."""
     env_class = type(gymnasium.make(env_id).unwrapped)
     rng = np.random.default_rng(0)
-    single = gymnasium.make(env_id)
-    space = single.action_space
+    space = gymnasium.make(env_id).action_space
     actions = rng.uniform(space.low, space.high, size=(steps, *space.shape)).astype(np.float32)
-
-    # (label, runner, env-steps per run, kind): kind "single" or "vector", for the ratios
-    rows = [("raw mj_step (our model)", raw_physics_runner(env_class, actions), steps, "single")]
-    singles = [("ours, unwrapped", single.unwrapped), ("ours, gymnasium.make", single)]
-    for label, env in singles + stock_single_envs(env_id):
-        rows.append((label, single_env_runner(env, actions), steps, "single"))
+    plan = plan_episodes(env_id, actions)
+    rows = {"raw mj_step (our model)": (raw_physics_runner(env_class, plan)[0], steps, "single")}
+    ours = gymnasium.make(env_id)
+    rows["ours, gymnasium.make"] = (single_env_runner(ours, plan)[0], steps, "single")
+    for label, env in stock_single_envs(env_id):
+        rows[label] = (own_episodes_runner(env, actions), steps, "single")
     vectors = [("SyncVectorEnv x8", sync_vector_env(env_id, 8))]
     vectors += [
         (f"ours, batched x{n}", gymnasium.make_vec(env_id, num_envs=n)) for n in (8, 16, 32)
@@ -188,46 +308,56 @@ def benchmark(env_id: str, steps: int, repeats: int) -> list[tuple[str, float, s
         n = envs.num_envs
         batch_steps = max(steps // n, 50)
         batch = rng.uniform(space.low, space.high, size=(batch_steps, n, *space.shape))
-        rows.append((label, vector_env_runner(envs, batch), batch_steps * n, "vector"))
+        rows[label] = (vector_env_runner(envs, batch), batch_steps * n, "vector")
     copies_steps = max(steps // ROLLOUT_COPIES, 50)
-    rows.append(
-        (
-            f"mujoco.rollout open loop x{ROLLOUT_COPIES}",
-            open_loop_rollout_runner(env_class, copies_steps, rng),
-            copies_steps * ROLLOUT_COPIES,
-            "vector",
-        )
+    rollout = open_loop_rollout_runner(env_class, copies_steps, rng)
+    rows[f"mujoco.rollout open loop x{ROLLOUT_COPIES}"] = (
+        rollout,
+        copies_steps * ROLLOUT_COPIES,
+        "vector",
     )
-
-    best = {label: np.inf for label, *_ in rows}
-    for _, run, *_ in rows:
-        run()  # warm-up
-    for _ in range(repeats):
-        for label, run, *_ in rows:
-            best[label] = min(best[label], timed(run))
-    rates = {label: n / best[label] for label, _, n, _ in rows}
-    references = {"single": rates[rows[0][0]], "vector": rates[rows[-1][0]]}
+    times = best_times({label: run for label, (run, *_) in rows.items()}, repeats, time.perf_counter)
+    rates = {label: n / times[label] for label, (_, n, _) in rows.items()}
+    labels = list(rows)
+    references = {"single": rates[labels[0]], "vector": rates[labels[-1]]}
     names = {"single": "raw", "vector": "open loop"}
     return [
         (label, rates[label], f"{rates[label] / references[kind]:.2f}x {names[kind]}")
-        for label, _, _, kind in rows
+        for label, (_, _, kind) in rows.items()
     ]
+
+
+def cpu_name() -> str:
+    with contextlib.suppress(OSError):
+        with open("/proc/cpuinfo") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    return platform.processor() or platform.machine()
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", action="append", choices=mo_mujoco_envs.ENV_IDS)
     parser.add_argument("--steps", type=int, default=1000, help="env-steps per measurement")
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--peers", action="store_true", help="also time stock and vector envs")
     args = parser.parse_args()
-    warnings.filterwarnings("ignore", message=".*mo-Hopper-v2 is out of date")
-    print(f"mujoco {mujoco.__version__}, gymnasium {gymnasium.__version__}, {os.cpu_count()} CPUs")
-    for env_id in args.env or ["mo-HalfCheetah-v2"]:
-        rows = benchmark(env_id, args.steps, args.repeats)
-        width = max(len(label) for label, *_ in rows)
-        print(f"\n{env_id}: env-steps/s (best of {args.repeats} interleaved rounds)")
-        for label, rate, ratio in rows:
-            print(f"  {label:<{width}}  {rate:>9,.0f}  {ratio}")
+    env_ids = args.env or list(mo_mujoco_envs.ENV_IDS)
+    print(
+        f"{datetime.date.today()}, {cpu_name()}, "
+        f"{os.cpu_count()} CPUs, Python {platform.python_version()}, numpy {np.__version__}, "
+        f"mujoco {mujoco.__version__}, gymnasium {gymnasium.__version__}"
+    )
+    rows = {env_id: target_row(env_id, args.steps, args.repeats) for env_id in env_ids}
+    print_target_table(rows, args.repeats)
+    if args.peers:
+        for env_id in env_ids:
+            peers = peer_rows(env_id, args.steps, args.repeats)
+            width = max(len(label) for label, *_ in peers)
+            print(f"\n{env_id}: env-steps/s (wall clock, best of {args.repeats} interleaved rounds)")
+            for label, rate, ratio in peers:
+                print(f"  {label:<{width}}  {rate:>9,.0f}  {ratio}")
 
 
 if __name__ == "__main__":

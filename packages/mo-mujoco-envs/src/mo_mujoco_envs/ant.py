@@ -149,9 +149,7 @@ class MOAntEnv(MOMujocoEnv):
             "y_velocity": y_velocity,
             "height": after.item(2),
         }
-        reward = np.empty(2)
-        reward[0] = x_velocity + 1.0 + reward_ctrl
-        reward[1] = y_velocity + 1.0 + reward_ctrl
+        reward = np.array([x_velocity + 1.0 + reward_ctrl, y_velocity + 1.0 + reward_ctrl])
         obs = np.concatenate(self._observed)
         # The observation holds the whole state but x and y. A finite sum proves every entry
         # finite; an infinite one may be an overflow of finite entries, so only then look at

@@ -283,7 +283,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         self._before = self.snapshot(self._fields)
 
     def step(self, action: Any) -> tuple[np.ndarray, np.ndarray, bool, bool, dict[str, Any]]:
-        # float64 and float32 arrays go straight into the ufuncs below, which convert float32
+        # float64 and float32 arrays go straight into the clip below, which converts float32
         # exactly as np.asarray would; anything else is converted first.
         if type(action) is not np.ndarray or action.dtype.char not in "df":
             action = np.asarray(action, dtype=np.float64)
@@ -291,16 +291,15 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
             raise ValueError(f"action: expected shape {self._action_shape}, got {action.shape}")
         checked = self._action
         if self.clip_actions:
-            np.maximum(action, self._action_low, out=checked)
-            np.minimum(checked, self._action_high, out=checked)
+            action.clip(self._action_low, self._action_high, out=checked)  # np.clip's ufunc
             # The squared norm is an objective term of every robot, and of bounded numbers
             # only NaN makes it NaN: one reduction checks the action and prices it.
-            sq = checked.dot(checked).item()
+            sq = float(checked.dot(checked))
             if math.isnan(sq):
                 raise ValueError(f"action: expected no NaN, got {action}")
         else:
             np.copyto(checked, action)
-            sq = checked.dot(checked).item()
+            sq = float(checked.dot(checked))
             # A finite sum of squares proves every entry finite; an infinite one may be an
             # overflow of finite entries, so only then look at each entry.
             if not math.isfinite(sq) and not np.isfinite(checked).all():

@@ -124,13 +124,13 @@ class MOHalfCheetahEnv(MOMujocoEnv):
         self, ctrl: np.ndarray, sq: float
     ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         # The functions above on Python floats (see mo_mujoco_envs.base): Python float
-        # arithmetic is numpy's IEEE double arithmetic; min(v, c) with v first propagates NaN
+        # arithmetic is numpy's IEEE double arithmetic; the conditional keeps a NaN velocity
         # as np.minimum does; sq is ctrl.dot(ctrl), numpy's dot kernel, as np.vecdot.
         after = self._qpos.copy()
         x_after = after.item(0)
         x_velocity = (x_after - self._before.item(0)) / self.dt
         self._before = after
-        forward = min(x_velocity, MAX_SPEED_REWARD)
+        forward = MAX_SPEED_REWARD if x_velocity > MAX_SPEED_REWARD else x_velocity
         reward_ctrl = -sq
         info = {
             "reward_forward": forward,
@@ -140,9 +140,7 @@ class MOHalfCheetahEnv(MOMujocoEnv):
             "x_position": x_after,
             "x_velocity": x_velocity,
         }
-        reward = np.empty(2)  # fresh, and cheaper than np.array of a tuple
-        reward[0] = forward + 1.0
-        reward[1] = 4.0 + reward_ctrl + 1.0
+        reward = np.array([forward + 1.0, 4.0 + reward_ctrl + 1.0])
         # Written as "not healthy" so that a NaN angle terminates too.
         terminated = not abs(after.item(2)) < _MAX_TORSO_ANGLE
         return np.concatenate(self._observed), reward, terminated, info

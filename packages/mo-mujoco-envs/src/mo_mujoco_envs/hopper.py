@@ -200,9 +200,7 @@ class MOHopperEnv(_Hopper):
             "x_velocity": x_velocity,
             "height": z_after,
         }
-        reward = np.empty(2)
-        reward[0] = forward + 1.0 + reward_ctrl
-        reward[1] = height + 1.0 + reward_ctrl
+        reward = np.array([forward + 1.0 + reward_ctrl, height + 1.0 + reward_ctrl])
         obs, terminated = self._scalar_observe_terminated(after)
         return obs, reward, terminated, info
 
@@ -303,9 +301,6 @@ class MOHopperV3Env(_Hopper):
             "x_velocity": x_velocity,
             "height": z_after,
         }
-        reward = np.empty(3)
-        reward[0] = forward + 1.0
-        reward[1] = height + 1.0
-        reward[2] = 4.0 + reward_ctrl + 1.0
+        reward = np.array([forward + 1.0, height + 1.0, 4.0 + reward_ctrl + 1.0])
         obs, terminated = self._scalar_observe_terminated(after)
         return obs, reward, terminated, info

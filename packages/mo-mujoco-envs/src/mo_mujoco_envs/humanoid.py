@@ -196,8 +196,6 @@ class MOHumanoidEnv(MOMujocoEnv):
             "x_velocity": x_velocity,
             "height": height,
         }
-        reward = np.empty(2)
-        reward[0] = forward + 3.0
-        reward[1] = 3.0 + reward_ctrl + 3.0
+        reward = np.array([forward + 3.0, 3.0 + reward_ctrl + 3.0])
         terminated = not (HEIGHT_RANGE[0] <= height <= HEIGHT_RANGE[1])
         return np.concatenate(observed), reward, terminated, info

@@ -124,7 +124,5 @@ class MOSwimmerEnv(MOMujocoEnv):
             "y_position": after.item(1),
             "x_velocity": x_velocity,
         }
-        reward = np.empty(2)
-        reward[0] = x_velocity
-        reward[1] = 0.3 + reward_ctrl
+        reward = np.array([x_velocity, 0.3 + reward_ctrl])
         return np.concatenate(self._observed), reward, False, info

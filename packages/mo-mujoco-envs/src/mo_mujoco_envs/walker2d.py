@@ -150,9 +150,7 @@ class MOWalker2dEnv(MOMujocoEnv):
             "x_velocity": x_velocity,
             "height": height,
         }
-        reward = np.empty(2)
-        reward[0] = x_velocity + 1.0
-        reward[1] = 4.0 + reward_ctrl + 1.0
+        reward = np.array([x_velocity + 1.0, 4.0 + reward_ctrl + 1.0])
         low, high, qvel = self._speed_bounds
         np.maximum(self._qvel, low, out=qvel)
         np.minimum(qvel, high, out=qvel)
