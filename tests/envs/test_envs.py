@@ -66,20 +66,26 @@ def test_ids_are_registered_with_their_time_limits():
 
 def test_make_without_import_and_no_warning_for_hopper_v2():
     code = (
+        "import warnings\n"
         "import gymnasium\n"
+        "filters = list(warnings.filters)\n"
         "env = gymnasium.make('mo_mujoco_envs:mo-Hopper-v2')\n"
-        "env3 = gymnasium.make('mo_mujoco_envs:mo-Hopper-v3')\n"
-        "print(env.unwrapped.reward_dim, env3.unwrapped.reward_dim)\n"
+        "assert warnings.filters == filters, 'the import changed the warning filters'\n"
+        "env3 = gymnasium.make('mo-Hopper-v3')\n"
+        "envs = gymnasium.make_vec('mo-Hopper-v2', num_envs=2)\n"
+        "print(env.unwrapped.reward_dim, env3.unwrapped.reward_dim, envs.reward_dim)\n"
+        "print(gymnasium.spec('mo-Hopper-v3').id, gymnasium.spec('mo-Hopper-v2').version)\n"
     )
     result = subprocess.run(
-        [sys.executable, "-W", "default", "-c", code],
+        [sys.executable, "-W", "error", "-c", code],
         capture_output=True,
         text=True,
-        check=True,
+        check=False,
         timeout=120,
         cwd=os.path.dirname(__file__),
     )
-    assert result.stdout.split() == ["2", "3"]
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["2", "3", "2", "mo-Hopper-v3", "2"]
     assert result.stderr == ""
 
 
@@ -236,6 +242,54 @@ def test_humanoid_actions_are_not_clipped_but_penalised_as_given():
     _, reward, *_, info = env.step(np.ones(17))
     assert info["reward_ctrl"] == -4.0 * 17
     assert reward[1] == 3.0 - 4.0 * 17 + 3.0
+
+
+def test_clip_actions_is_public_on_every_env():
+    for env_id in ENV_IDS:
+        env = gymnasium.make(env_id).unwrapped
+        assert env.clip_actions is type(env).clip_actions is (env_id != "mo-Humanoid-v2")
+        envs = gymnasium.make_vec(env_id, num_envs=1)
+        assert envs.clip_actions is env.clip_actions
+        envs.close()
+
+
+def test_humanoid_contact_forces_option():
+    # PGMORL's MuJoCo 2.0 left cfrc_ext (the last 84 entries) at zero; contact_forces=False
+    # gives those zeros and changes nothing else: same dynamics, same other entries.
+    real = gymnasium.make("mo-Humanoid-v2")
+    zeroed = gymnasium.make("mo-Humanoid-v2", contact_forces=False)
+    assert real.unwrapped.contact_forces is True
+    assert zeroed.unwrapped.contact_forces is False
+    assert zeroed.observation_space == real.observation_space
+    assert zeroed.observation_space.shape == (376,)
+    obs_real, _ = real.reset(seed=0)
+    obs_zeroed, _ = zeroed.reset(seed=0)
+    rng = np.random.default_rng(0)
+    contacts = 0
+    for _ in range(25):
+        for obs_r, obs_z in ((obs_real, obs_zeroed),):
+            assert obs_z.shape == (376,)
+            assert (obs_z[-84:] == 0.0).all()
+            assert obs_z[:-84].tobytes() == obs_r[:-84].tobytes()
+            contacts += bool(np.abs(obs_r[-84:]).sum() > 0)
+        action = rng.uniform(-0.4, 0.4, size=17)
+        obs_real, reward_real, *_ = real.step(action)
+        obs_zeroed, reward_zeroed, *_ = zeroed.step(action)
+        assert reward_zeroed.tobytes() == reward_real.tobytes()
+    assert contacts > 0  # the feet touch the floor: the real observation has contact forces
+    assert real.unwrapped.data.qpos.tobytes() == zeroed.unwrapped.data.qpos.tobytes()
+    clone = pickle.loads(pickle.dumps(zeroed.unwrapped))
+    assert clone.contact_forces is False
+
+
+def test_contact_forces_argument_errors():
+    with pytest.raises(ValueError, match="contact_forces: expected a bool, got 'no'"):
+        gymnasium.make("mo-Humanoid-v2", contact_forces="no")
+    with pytest.raises(ValueError, match="contact_forces: expected a bool, got 0"):
+        gymnasium.make_vec("mo-Humanoid-v2", num_envs=2, contact_forces=0)
+    for make in (gymnasium.make, lambda env_id, **kw: gymnasium.make_vec(env_id, 2, **kw)):
+        with pytest.raises(TypeError, match="unexpected keyword argument 'contact_forces'"):
+            make("mo-Hopper-v3", contact_forces=False)
 
 
 def test_time_limit_truncates():

@@ -14,13 +14,15 @@ from mo_mujoco_envs import MOHopperV3Env, MOMujocoVectorEnv
 MODES = [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP]
 
 
-def reference(env_id, n, seed, actions, mode, max_episode_steps):
+def reference(env_id, n, seed, actions, mode, max_episode_steps, **kwargs):
     """N single envs from gymnasium.make, seeded seed + i, autoreset by hand as gymnasium does.
 
     Yields, per step, a list of (obs, reward, terminated, truncated, info, final_obs) per env,
     where info is None for a NEXT_STEP reset and final_obs is None unless SAME_STEP reset.
     """
-    envs = [gymnasium.make(env_id, max_episode_steps=max_episode_steps) for _ in range(n)]
+    envs = [
+        gymnasium.make(env_id, max_episode_steps=max_episode_steps, **kwargs) for _ in range(n)
+    ]
     first = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
     steps, done = [], [False] * n
     for action in actions:
@@ -41,14 +43,14 @@ def reference(env_id, n, seed, actions, mode, max_episode_steps):
     return first, steps
 
 
-def assert_matches_single_envs(env_id, mode, n, steps, max_episode_steps, seed=11):
+def assert_matches_single_envs(env_id, mode, n, steps, max_episode_steps, seed=11, **kwargs):
     envs = gymnasium.make_vec(
-        env_id, num_envs=n, autoreset_mode=mode, max_episode_steps=max_episode_steps
+        env_id, num_envs=n, autoreset_mode=mode, max_episode_steps=max_episode_steps, **kwargs
     )
     space = envs.single_action_space
     rng = np.random.default_rng(seed)
     actions = rng.uniform(space.low, space.high, size=(steps, n, *space.shape))
-    first, expected = reference(env_id, n, seed, actions, mode, max_episode_steps)
+    first, expected = reference(env_id, n, seed, actions, mode, max_episode_steps, **kwargs)
     obs, _ = envs.reset(seed=seed)
     np.testing.assert_array_equal(obs, first)
     ends = {"terminated": 0, "truncated": 0}
@@ -88,6 +90,37 @@ def test_matches_single_envs_across_terminations(env_id, steps, mode):
     ends = assert_matches_single_envs(env_id, mode, 2, steps=steps, max_episode_steps=None)
     assert ends["terminated"] >= 2
     assert ends["truncated"] == 0
+
+
+@pytest.mark.parametrize("contact_forces", [True, False])
+def test_humanoid_contact_forces_option_matches_single_envs(contact_forces):
+    ends = assert_matches_single_envs(
+        "mo-Humanoid-v2",
+        AutoresetMode.NEXT_STEP,
+        2,
+        steps=40,
+        max_episode_steps=None,
+        contact_forces=contact_forces,
+    )
+    assert ends["terminated"] >= 2  # the humanoid fell: its feet and body touched the floor
+    envs = gymnasium.make_vec("mo-Humanoid-v2", num_envs=2, contact_forces=contact_forces)
+    assert envs.env_options == {"contact_forces": contact_forces}
+    obs, _ = envs.reset(seed=0)
+    for _ in range(10):
+        obs, *_ = envs.step(np.zeros((2, 17)))
+    assert bool((obs[:, -84:] != 0).any()) is contact_forces
+
+
+def test_clip_actions_attribute_and_behaviour():
+    for env_class, clips in ((MOHopperV3Env, True), (mo_mujoco_envs.MOHumanoidEnv, False)):
+        envs = MOMujocoVectorEnv(env_class, 2)
+        assert envs.clip_actions is clips is env_class.clip_actions
+        envs.reset(seed=0)
+        big = 10.0 * np.ones(envs.action_space.shape)
+        *_, info = envs.step(big)
+        a = big[0] if not clips else envs.single_action_space.high.astype(np.float64)
+        scale = {MOHopperV3Env: -1.0, mo_mujoco_envs.MOHumanoidEnv: -4.0}[env_class]
+        np.testing.assert_array_equal(info["reward_ctrl"], scale * a @ a)
 
 
 def test_make_vec_returns_the_batched_env():
