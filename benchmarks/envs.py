@@ -316,7 +316,9 @@ def peer_rows(env_id: str, steps: int, repeats: int) -> list[tuple[str, float, s
         copies_steps * ROLLOUT_COPIES,
         "vector",
     )
-    times = best_times({label: run for label, (run, *_) in rows.items()}, repeats, time.perf_counter)
+    times = best_times(
+        {label: run for label, (run, *_) in rows.items()}, repeats, time.perf_counter
+    )
     rates = {label: n / times[label] for label, (_, n, _) in rows.items()}
     labels = list(rows)
     references = {"single": rates[labels[0]], "vector": rates[labels[-1]]}
@@ -328,11 +330,10 @@ def peer_rows(env_id: str, steps: int, repeats: int) -> list[tuple[str, float, s
 
 
 def cpu_name() -> str:
-    with contextlib.suppress(OSError):
-        with open("/proc/cpuinfo") as cpuinfo:
-            for line in cpuinfo:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
+    with contextlib.suppress(OSError), open("/proc/cpuinfo") as cpuinfo:
+        for line in cpuinfo:
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
     return platform.processor() or platform.machine()
 
 
@@ -355,7 +356,9 @@ def main() -> None:
         for env_id in env_ids:
             peers = peer_rows(env_id, args.steps, args.repeats)
             width = max(len(label) for label, *_ in peers)
-            print(f"\n{env_id}: env-steps/s (wall clock, best of {args.repeats} interleaved rounds)")
+            print(
+                f"\n{env_id}: env-steps/s (wall clock, best of {args.repeats} interleaved rounds)"
+            )
             for label, rate, ratio in peers:
                 print(f"  {label:<{width}}  {rate:>9,.0f}  {ratio}")
 

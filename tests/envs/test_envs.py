@@ -16,7 +16,6 @@ from gymnasium.utils.env_checker import check_env
 
 import mo_mujoco_envs
 
-
 # id: (obs dim, action dim, objectives, max episode steps), as in the paper's Section V.A
 TABLE = {
     "mo-HalfCheetah-v2": (17, 6, 2, 500),
@@ -198,7 +197,9 @@ def test_reset_noise_scale_argument():
     deviation = np.abs(noisy.data.qpos - noisy.model.qpos0)
     assert 0 < deviation.max() <= 0.1
     for bad in (-0.1, float("nan"), float("inf")):
-        with pytest.raises(ValueError, match="reset_noise_scale: expected a finite number >= 0, got"):
+        with pytest.raises(
+            ValueError, match="reset_noise_scale: expected a finite number >= 0, got"
+        ):
             gymnasium.make("mo-Hopper-v3", reset_noise_scale=bad)
 
 
@@ -302,7 +303,9 @@ def test_time_limit_truncates():
 
 
 def test_invalid_render_mode():
-    with pytest.raises(ValueError, match="render_mode: expected one of .* or None, got 'video'"):
+    with pytest.raises(
+        ValueError, match=r"render_mode: expected one of \[.*\] or None, got 'video'"
+    ):
         mo_mujoco_envs.MOHopperEnv(render_mode="video")
 
 

@@ -36,9 +36,7 @@ def test_linear_reward(env_id):
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_record_episode_statistics(env_id):
-    env = MORecordEpisodeStatistics(
-        gymnasium.make(env_id, max_episode_steps=EPISODE), gamma=0.9
-    )
+    env = MORecordEpisodeStatistics(gymnasium.make(env_id, max_episode_steps=EPISODE), gamma=0.9)
     env.reset(seed=0)
     rewards, info = [], {}
     for action in actions_for(env.action_space, 2 * EPISODE):

@@ -15,7 +15,6 @@ import mo_mujoco_envs
 from mo_mujoco_envs import MOMujocoEnv
 
 
-
 def clipped(env, action):
     return np.clip(action, env.action_space.low, env.action_space.high).astype(np.float64)
 

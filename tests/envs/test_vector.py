@@ -10,7 +10,6 @@ from gymnasium.vector import AutoresetMode
 import mo_mujoco_envs
 from mo_mujoco_envs import MOHopperV3Env, MOMujocoVectorEnv
 
-
 MODES = [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP]
 
 
@@ -20,9 +19,7 @@ def reference(env_id, n, seed, actions, mode, max_episode_steps, **kwargs):
     Yields, per step, a list of (obs, reward, terminated, truncated, info, final_obs) per env,
     where info is None for a NEXT_STEP reset and final_obs is None unless SAME_STEP reset.
     """
-    envs = [
-        gymnasium.make(env_id, max_episode_steps=max_episode_steps, **kwargs) for _ in range(n)
-    ]
+    envs = [gymnasium.make(env_id, max_episode_steps=max_episode_steps, **kwargs) for _ in range(n)]
     first = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
     steps, done = [], [False] * n
     for action in actions:
@@ -196,7 +193,9 @@ def test_seeding():
     assert not np.array_equal(a, c)
     d, _ = envs.reset(seed=[5, None, 7])
     np.testing.assert_array_equal(d[[0, 2]], a[[0, 2]])
-    with pytest.raises(ValueError, match=r"seed: expected an int or a list of 3 seeds, got \[1, 2\]"):
+    with pytest.raises(
+        ValueError, match=r"seed: expected an int or a list of 3 seeds, got \[1, 2\]"
+    ):
         envs.reset(seed=[1, 2])
 
 
@@ -215,13 +214,18 @@ def test_bad_arguments_raise():
     envs.reset(seed=0)
     with pytest.raises(ValueError, match=r"actions: expected shape \(2, 3\), got \(3,\)"):
         envs.step(np.zeros(3))
-    with pytest.raises(ValueError, match=r"actions: expected finite values, got non-finite rows \[1\]"):
+    with pytest.raises(
+        ValueError, match=r"actions: expected finite values, got non-finite rows \[1\]"
+    ):
         envs.step([[0, 0, 0], [0, np.nan, 0]])
     for kwargs, message in [
         ({"num_envs": 0}, "num_envs: expected a positive integer, got 0"),
         ({"num_threads": 0}, "num_threads: expected a positive integer, got 0"),
         ({"max_episode_steps": 1.5}, "max_episode_steps: expected a positive integer, got 1.5"),
-        ({"autoreset_mode": AutoresetMode.DISABLED}, "autoreset_mode: expected AutoresetMode.NEXT_STEP"),
+        (
+            {"autoreset_mode": AutoresetMode.DISABLED},
+            "autoreset_mode: expected AutoresetMode.NEXT_STEP",
+        ),
         ({"autoreset_mode": "sometimes"}, "autoreset_mode: expected AutoresetMode.NEXT_STEP"),
         ({"reset_noise_scale": -1.0}, "reset_noise_scale: expected a finite number >= 0, got -1.0"),
     ]:

@@ -18,6 +18,13 @@ Examples
 >>> obs.shape, rewards.shape, terminated.shape
 ((4, 11), (4, 3), (4,))
 >>> envs.close()
+
+The robot's options and whether the env clips actions, as PGMORL ran Humanoid:
+
+>>> humanoids = gymnasium.make_vec("mo-Humanoid-v2", num_envs=2, contact_forces=False)
+>>> humanoids.clip_actions, humanoids.env_options
+(False, {'contact_forces': False})
+>>> humanoids.close()
 """
 
 from __future__ import annotations
@@ -265,7 +272,9 @@ class MOMujocoVectorEnv(VectorEnv):
             return [int(seed) + i for i in range(self.num_envs)]
         seeds = list(seed)
         if len(seeds) != self.num_envs:
-            raise ValueError(f"seed: expected an int or a list of {self.num_envs} seeds, got {seed!r}")
+            raise ValueError(
+                f"seed: expected an int or a list of {self.num_envs} seeds, got {seed!r}"
+            )
         return seeds
 
     def _reset_envs(self, ids: np.ndarray) -> None:
