@@ -14,8 +14,11 @@ dtype), side by side in one run:
 Every row's final state is checked bit for bit against the env's, so all rows simulate the
 same trajectory. The ratios are env-steps/s over raw env-steps/s, on the CPU time of the
 thread (``time.thread_time``: the machine is shared, and wall-clock time would charge other
-processes' load to whichever row it fell on), the best of several rounds that run every row
-in turn. The overhead column is the gymnasium.make path's cost per step beyond the physics.
+processes' load to whichever row it fell on). Each row's run is timed in laps of 100 steps;
+a row's time is the sum of its laps' best times over several rounds that run every row in
+turn, so that other processes' bursts, which also evict the caches a step relies on, miss
+some round of every lap. The overhead column is the gymnasium.make path's cost per step
+beyond the physics.
 
 ``--peers`` adds, per env, the nearest stock envs (gymnasium's, and MO-Gymnasium's if
 installed; other models, so only a rough comparison), gymnasium's ``SyncVectorEnv`` over 8 of
@@ -25,7 +28,7 @@ call over a precomputed control sequence for 16 copies on 2 threads, the limit o
 stepping. Those rows are timed on the wall clock (the vector envs run 2 threads); single envs
 are compared with raw ``mj_step``, vector envs with the open-loop rollout.
 
-    python benchmarks/envs.py [--env mo-Hopper-v3 ...] [--steps 1000] [--repeats 9] [--peers]
+    python benchmarks/envs.py [--env mo-Hopper-v3 ...] [--steps 1000] [--repeats 15] [--peers]
 """
 
 from __future__ import annotations
@@ -61,6 +64,7 @@ NEAREST = {
 }
 ROLLOUT_COPIES = 16
 DTYPES = (np.float64, np.float32)
+LAP = 100  # steps per timed lap of the first table
 
 
 @dataclass
@@ -73,6 +77,12 @@ class Plan:
     starts: list[tuple[np.ndarray, np.ndarray]]
     controls: np.ndarray
     final_qpos: np.ndarray
+
+    @property
+    def laps(self) -> list[bool]:
+        """True after each step that ends a timed lap."""
+        steps = len(self.ends)
+        return [(t + 1) % LAP == 0 or t + 1 == steps for t in range(steps)]
 
 
 def plan_episodes(env_id: str, actions: np.ndarray) -> Plan:
@@ -92,7 +102,10 @@ def plan_episodes(env_id: str, actions: np.ndarray) -> Plan:
     return Plan(actions, ends, starts, controls, data.qpos.copy())
 
 
-def raw_physics_runner(env_class: type, plan: Plan) -> tuple[Callable[[], None], Callable]:
+Runner = Callable[[Callable[[], float]], list[float]]  # clock -> the time of each lap
+
+
+def raw_physics_runner(env_class: type, plan: Plan) -> tuple[Runner, Callable]:
     model = env_class.build_model()
     data = mujoco.MjData(model)
     frame_skip = env_class.frame_skip
@@ -103,25 +116,33 @@ def raw_physics_runner(env_class: type, plan: Plan) -> tuple[Callable[[], None],
         data.qvel[:] = qvel
         mujoco.mj_forward(model, data)
 
-    def run() -> None:
+    def run(clock: Callable[[], float]) -> list[float]:
+        laps, start = [], clock()
         starts = iter(plan.starts)
         restart(*next(starts))
-        for control, end in zip(plan.controls, plan.ends, strict=True):
+        for control, end, lap in zip(plan.controls, plan.ends, plan.laps, strict=True):
             data.ctrl[:] = control
             mujoco.mj_step(model, data, frame_skip)
             if end:
                 restart(*next(starts))
+            if lap:
+                laps.append(-start + (start := clock()))
+        return laps
 
     return run, lambda: data.qpos
 
 
-def single_env_runner(env: gymnasium.Env, plan: Plan) -> tuple[Callable[[], None], Callable]:
-    def run() -> None:
+def single_env_runner(env: gymnasium.Env, plan: Plan) -> tuple[Runner, Callable]:
+    def run(clock: Callable[[], float]) -> list[float]:
+        laps, start = [], clock()
         env.reset(seed=0)
-        for action, end in zip(plan.actions, plan.ends, strict=True):
+        for action, end, lap in zip(plan.actions, plan.ends, plan.laps, strict=True):
             env.step(action)
             if end:
                 env.reset()
+            if lap:
+                laps.append(-start + (start := clock()))
+        return laps
 
     return run, lambda: env.unwrapped.data.qpos
 
@@ -156,6 +177,19 @@ def best_times(
     return best
 
 
+def best_lap_times(
+    runners: dict[str, Runner], repeats: int, clock: Callable[[], float]
+) -> dict[str, float]:
+    """Per runner, the sum over its laps of each lap's best time in ``repeats`` rounds; each
+    round runs every runner in turn. Short laps let the best of a few rounds find, for each
+    part of the trajectory, a moment when no other process disturbed the caches."""
+    best = {label: np.full(len(run(clock)), np.inf) for label, run in runners.items()}
+    for _ in range(repeats):
+        for label, run in runners.items():
+            np.minimum(best[label], run(clock), out=best[label])
+    return {label: float(laps.sum()) for label, laps in best.items()}
+
+
 def target_row(env_id: str, steps: int, repeats: int) -> dict[str, float]:
     """env-steps/s of raw physics and of our single env, per action dtype, on the same states."""
     env = gymnasium.make(env_id)
@@ -172,18 +206,18 @@ def target_row(env_id: str, steps: int, repeats: int) -> dict[str, float]:
             f"unwrapped {name}": single_env_runner(env.unwrapped, plan),
             f"make {name}": single_env_runner(env, plan),
         }.items():
-            run()  # every row simulates the same trajectory
+            run(time.thread_time)  # every row simulates the same trajectory
             if final().tobytes() != plan.final_qpos.tobytes():
                 raise RuntimeError(f"{env_id}, {label}: the run left the env's trajectory")
             runners[label] = run
-    times = best_times(runners, repeats, time.thread_time)
+    times = best_lap_times(runners, repeats, time.thread_time)
     return {label: steps / seconds for label, seconds in times.items()}
 
 
 def print_target_table(rows: dict[str, dict[str, float]], repeats: int) -> None:
     print(
-        f"\nsingle env vs raw mj_step of the same model and states (thread CPU time, best of "
-        f"{repeats} interleaved rounds); target: every ratio >= 0.80x"
+        f"\nsingle env vs raw mj_step of the same model and states (thread CPU time, laps of "
+        f"{LAP} steps, best of {repeats} interleaved rounds); target: every ratio >= 0.80x"
     )
     header = (
         f"{'env':<18}  {'raw f64/s':>9}  {'raw f32/s':>9}  {'unwrapped f64':>13}  "
@@ -295,9 +329,12 @@ def peer_rows(env_id: str, steps: int, repeats: int) -> list[tuple[str, float, s
     space = gymnasium.make(env_id).action_space
     actions = rng.uniform(space.low, space.high, size=(steps, *space.shape)).astype(np.float32)
     plan = plan_episodes(env_id, actions)
-    rows = {"raw mj_step (our model)": (raw_physics_runner(env_class, plan)[0], steps, "single")}
-    ours = gymnasium.make(env_id)
-    rows["ours, gymnasium.make"] = (single_env_runner(ours, plan)[0], steps, "single")
+    raw, _ = raw_physics_runner(env_class, plan)
+    ours, _ = single_env_runner(gymnasium.make(env_id), plan)
+    rows = {
+        "raw mj_step (our model)": (lambda: raw(time.perf_counter), steps, "single"),
+        "ours, gymnasium.make": (lambda: ours(time.perf_counter), steps, "single"),
+    }
     for label, env in stock_single_envs(env_id):
         rows[label] = (own_episodes_runner(env, actions), steps, "single")
     vectors = [("SyncVectorEnv x8", sync_vector_env(env_id, 8))]
@@ -341,7 +378,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", action="append", choices=mo_mujoco_envs.ENV_IDS)
     parser.add_argument("--steps", type=int, default=1000, help="env-steps per measurement")
-    parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--peers", action="store_true", help="also time stock and vector envs")
     args = parser.parse_args()
     env_ids = args.env or list(mo_mujoco_envs.ENV_IDS)

@@ -250,11 +250,12 @@ def test_scalar_outcome_is_bit_identical_to_the_batched_functions(env_id, kwargs
             sq = ctrl.dot(ctrl).item()  # as step computes it
             fields = {name: getattr(data, name).copy() for name in robot.fields}
             inputs.append((fields, before, ctrl))
-            for outcome, results in ((robot._outcome, scalar), (MOMujocoEnv._outcome, generic)):
-                unwrapped._before = before.copy()
-                results.append(outcome(unwrapped, data.ctrl, sq))
-                after = robot.snapshot(unwrapped._fields)
-                assert unwrapped._before.tobytes() == after.tobytes()
+            for cls, results in ((robot, scalar), (MOMujocoEnv, generic)):
+                unwrapped._before = cls._reference(unwrapped, before.copy())
+                results.append(cls._outcome(unwrapped, data.ctrl, sq))
+                # the next step's reference: that of the snapshot of the state after the step
+                after = cls._reference(unwrapped, robot.snapshot(unwrapped._fields))
+                assert bits(unwrapped._before) == bits(after)
 
         fields = robot.bind_fields(
             {name: np.stack([f[name] for f, _, _ in inputs]) for name in robot.fields}, **kwargs

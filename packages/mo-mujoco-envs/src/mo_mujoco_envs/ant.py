@@ -127,16 +127,19 @@ class MOAntEnv(MOMujocoEnv):
     def _observed(self) -> tuple[np.ndarray, np.ndarray]:
         return self._qpos[2:], self._qvel
 
+    def _reference(self, snapshot: np.ndarray) -> tuple[float, float]:
+        return snapshot.item(0), snapshot.item(1)  # x, y
+
     def _outcome(
         self, ctrl: np.ndarray, sq: float
     ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         # objectives and terminated on Python floats; see mo_mujoco_envs.base
-        after = self._qpos.copy()
-        x_after, y_after = after.item(0), after.item(1)
-        before = self._before
-        x_velocity = (x_after - before.item(0)) / self.dt
-        y_velocity = (y_after - before.item(1)) / self.dt
-        self._before = after
+        qpos = self._qpos
+        x_after, y_after = qpos.item(0), qpos.item(1)
+        x_before, y_before = self._before
+        x_velocity = (x_after - x_before) / self.dt
+        y_velocity = (y_after - y_before) / self.dt
+        self._before = x_after, y_after
         reward_ctrl = -0.5 * sq
         info = {
             "reward_x": x_velocity,
@@ -147,14 +150,14 @@ class MOAntEnv(MOMujocoEnv):
             "y_position": y_after,
             "x_velocity": x_velocity,
             "y_velocity": y_velocity,
-            "height": after.item(2),
+            "height": qpos.item(2),
         }
         reward = np.array([x_velocity + 1.0 + reward_ctrl, y_velocity + 1.0 + reward_ctrl])
         obs = np.concatenate(self._observed)
         # The observation holds the whole state but x and y. A finite sum proves every entry
         # finite; an infinite one may be an overflow of finite entries, so only then look at
         # each entry.
-        terminated = not math.isfinite(obs.sum().item() + x_after + y_after) and not (
-            np.isfinite(after).all() and np.isfinite(obs).all()
+        terminated = not math.isfinite(float(obs.sum()) + x_after + y_after) and not (
+            np.isfinite(qpos).all() and np.isfinite(obs).all()
         )
         return obs, reward, terminated, info

@@ -27,9 +27,12 @@ Robots with keyword options (Humanoid's ``contact_forces``) apply them in
 single env and the vector env take the same options.
 
 Each robot also overrides :meth:`MOMujocoEnv._outcome`, the single env's step outcome, with a
-version on Python floats: numpy's per-call overhead on scalars and 1-element arrays costs more
-than the cheaper robots' physics can hide. ``tests/envs/test_objectives.py`` proves each of
-these bit-identical to the batched functions.
+version on Python floats, and :meth:`MOMujocoEnv._reference`, the part of a snapshot that
+version compares the next step against (the x position, say). Between two physics steps a
+numpy call costs 0.3 to 1 µs (the interpreter and numpy run with caches that the simulation
+has just cooled), as much as the cheaper robots' whole Python step may take, so these versions
+make as few as they can. ``tests/envs/test_objectives.py`` proves each of them bit-identical
+to the batched functions.
 """
 
 from __future__ import annotations
@@ -228,7 +231,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         )
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         mujoco.mj_forward(self.model, self.data)
-        self._before = self.snapshot(self._fields)
+        self._before = self._reference(self.snapshot(self._fields))
 
         obs_dim = self.observe(self._fields).shape[-1]
         self.observation_space = Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float64)
@@ -262,7 +265,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         self.data.qpos[:] = qpos
         self.data.qvel[:] = qvel
         mujoco.mj_forward(self.model, self.data)
-        self._before = self.snapshot(self._fields)
+        self._before = self._reference(self.snapshot(self._fields))
         if self.render_mode == "human":
             self.render()
         return self.observe(self._fields), {}
@@ -280,7 +283,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         self.data.qpos[:] = qpos
         self.data.qvel[:] = qvel
         mujoco.mj_forward(self.model, self.data)
-        self._before = self.snapshot(self._fields)
+        self._before = self._reference(self.snapshot(self._fields))
 
     def step(self, action: Any) -> tuple[np.ndarray, np.ndarray, bool, bool, dict[str, Any]]:
         # float64 and float32 arrays go straight into the clip below, which converts float32
@@ -314,15 +317,20 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
             self.render()
         return obs, reward, terminated, False, info
 
+    def _reference(self, snapshot: np.ndarray) -> Any:
+        """What ``_outcome`` compares the next step against, from a ``snapshot``: the snapshot
+        itself here; a robot's scalar ``_outcome`` keeps only what it reads."""
+        return snapshot
+
     def _outcome(
         self, ctrl: np.ndarray, sq: float
     ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         """Observation, reward, termination and info of the step just simulated with controls
-        ``ctrl`` (of squared norm ``sq``), and the new reference state of the next step's
-        objectives.
+        ``ctrl`` (of squared norm ``sq``); stores the next step's reference in ``_before``.
 
         This calls the robot's batched functions without a batch axis. Every robot overrides
-        it with a scalar version (see the module docstring); this one is their reference.
+        it (and ``_reference``) with a scalar version (see the module docstring); this one is
+        their reference.
         """
         fields = self._fields
         after = self.snapshot(fields)

@@ -120,16 +120,19 @@ class MOHalfCheetahEnv(MOMujocoEnv):
     def _observed(self) -> tuple[np.ndarray, np.ndarray]:
         return self._qpos[1:], self._qvel
 
+    def _reference(self, snapshot: np.ndarray) -> float:
+        return snapshot.item(0)  # x
+
     def _outcome(
         self, ctrl: np.ndarray, sq: float
     ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         # The functions above on Python floats (see mo_mujoco_envs.base): Python float
         # arithmetic is numpy's IEEE double arithmetic; the conditional keeps a NaN velocity
         # as np.minimum does; sq is ctrl.dot(ctrl), numpy's dot kernel, as np.vecdot.
-        after = self._qpos.copy()
-        x_after = after.item(0)
-        x_velocity = (x_after - self._before.item(0)) / self.dt
-        self._before = after
+        qpos = self._qpos
+        x_after = qpos.item(0)
+        x_velocity = (x_after - self._before) / self.dt
+        self._before = x_after
         forward = MAX_SPEED_REWARD if x_velocity > MAX_SPEED_REWARD else x_velocity
         reward_ctrl = -sq
         info = {
@@ -142,5 +145,5 @@ class MOHalfCheetahEnv(MOMujocoEnv):
         }
         reward = np.array([forward + 1.0, 4.0 + reward_ctrl + 1.0])
         # Written as "not healthy" so that a NaN angle terminates too.
-        terminated = not abs(after.item(2)) < _MAX_TORSO_ANGLE
+        terminated = not abs(qpos.item(2)) < _MAX_TORSO_ANGLE
         return np.concatenate(self._observed), reward, terminated, info

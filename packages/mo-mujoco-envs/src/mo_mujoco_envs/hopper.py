@@ -99,20 +99,28 @@ class _Hopper(MOMujocoEnv):
         # of the clipped velocities
         return np.full(6, -MAX_SPEED), np.full(6, MAX_SPEED), np.empty(6)
 
-    def _scalar_observe_terminated(self, after: np.ndarray) -> tuple[np.ndarray, bool]:
-        """``observe`` and ``terminated`` of the state ``after`` (qpos), on Python floats."""
+    @cached_property
+    def _observed_qpos(self) -> np.ndarray:
+        return self._qpos[1:]
+
+    def _reference(self, snapshot: np.ndarray) -> float:
+        return snapshot.item(0)  # x
+
+    def _scalar_state(self) -> tuple[float, float, np.ndarray, bool]:
+        """x, z, ``observe`` and ``terminated`` of the state after the step, on Python floats;
+        stores x as the next step's reference."""
+        x, z, torso, thigh, leg, foot = self._qpos.tolist()
+        self._before = x
         low, high, qvel = self._speed_bounds
-        np.maximum(self._qvel, low, out=qvel)
-        np.minimum(qvel, high, out=qvel)
-        _, height, torso, thigh, leg, foot = after.tolist()
+        self._qvel.clip(low, high, out=qvel)  # np.clip is np.minimum(np.maximum(...))
         healthy = (
-            height > MIN_HEIGHT
+            z > MIN_HEIGHT
             and abs(torso) < _MAX_ANGLE
             and abs(thigh) < _MAX_ANGLE
             and abs(leg) < _MAX_ANGLE
             and abs(foot) < _MAX_ANGLE
         )
-        return np.concatenate((after[1:], qvel)), not healthy
+        return x, z, np.concatenate((self._observed_qpos, qvel)), not healthy
 
 
 class MOHopperEnv(_Hopper):
@@ -184,10 +192,9 @@ class MOHopperEnv(_Hopper):
         self, ctrl: np.ndarray, sq: float
     ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         # objectives_v2 on Python floats; see mo_mujoco_envs.base
-        after = self._qpos.copy()
-        x_after, z_after = after.item(0), after.item(1)
-        x_velocity = (x_after - self._before.item(0)) / self.dt
-        self._before = after
+        x_before = self._before
+        x_after, z_after, obs, terminated = self._scalar_state()
+        x_velocity = (x_after - x_before) / self.dt
         forward = 1.5 * x_velocity
         height = 12.0 * (z_after - INIT_HEIGHT)
         reward_ctrl = -2e-4 * sq
@@ -201,7 +208,6 @@ class MOHopperEnv(_Hopper):
             "height": z_after,
         }
         reward = np.array([forward + 1.0 + reward_ctrl, height + 1.0 + reward_ctrl])
-        obs, terminated = self._scalar_observe_terminated(after)
         return obs, reward, terminated, info
 
 
@@ -284,10 +290,9 @@ class MOHopperV3Env(_Hopper):
         self, ctrl: np.ndarray, sq: float
     ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         # objectives_v3 on Python floats; see mo_mujoco_envs.base
-        after = self._qpos.copy()
-        x_after, z_after = after.item(0), after.item(1)
-        x_velocity = (x_after - self._before.item(0)) / self.dt
-        self._before = after
+        x_before = self._before
+        x_after, z_after, obs, terminated = self._scalar_state()
+        x_velocity = (x_after - x_before) / self.dt
         forward = 1.5 * x_velocity
         height = 12.0 * (z_after - INIT_HEIGHT)
         reward_ctrl = -sq
@@ -302,5 +307,4 @@ class MOHopperV3Env(_Hopper):
             "height": z_after,
         }
         reward = np.array([forward + 1.0, height + 1.0, 4.0 + reward_ctrl + 1.0])
-        obs, terminated = self._scalar_observe_terminated(after)
         return obs, reward, terminated, info

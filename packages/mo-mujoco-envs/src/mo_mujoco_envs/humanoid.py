@@ -176,15 +176,17 @@ class MOHumanoidEnv(MOMujocoEnv):
         assert all(map(np.shares_memory, observed, (fields[name] for name in names)))
         return observed, (fields["qpos"], fields["subtree_com"][0])
 
+    def _reference(self, snapshot: np.ndarray) -> float:
+        return snapshot.item(-3)  # the x of the centre of mass
+
     def _outcome(
         self, ctrl: np.ndarray, sq: float
     ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         # objectives and terminated on Python floats; see mo_mujoco_envs.base
-        observed, snapshot = self._views
-        after = np.concatenate(snapshot)
-        com_x, height = after.item(-3), after.item(2)
-        x_velocity = (com_x - self._before.item(-3)) / self.dt
-        self._before = after
+        observed, (qpos, com) = self._views
+        com_x, height = com.item(0), qpos.item(2)
+        x_velocity = (com_x - self._before) / self.dt
+        self._before = com_x
         forward = 1.25 * x_velocity
         reward_ctrl = -4.0 * sq
         info = {

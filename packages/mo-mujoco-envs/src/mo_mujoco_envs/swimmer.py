@@ -107,21 +107,24 @@ class MOSwimmerEnv(MOMujocoEnv):
     def _observed(self) -> tuple[np.ndarray, np.ndarray]:
         return self._qpos[2:], self._qvel
 
+    def _reference(self, snapshot: np.ndarray) -> float:
+        return snapshot.item(0)  # x
+
     def _outcome(
         self, ctrl: np.ndarray, sq: float
     ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         # objectives on Python floats; see mo_mujoco_envs.base
-        after = self._qpos.copy()
-        x_after = after.item(0)
-        x_velocity = (x_after - self._before.item(0)) / self.dt
-        self._before = after
+        qpos = self._qpos
+        x_after = qpos.item(0)
+        x_velocity = (x_after - self._before) / self.dt
+        self._before = x_after
         reward_ctrl = -0.15 * sq
         info = {
             "reward_forward": x_velocity,
             "reward_energy_offset": 0.3,
             "reward_ctrl": reward_ctrl,
             "x_position": x_after,
-            "y_position": after.item(1),
+            "y_position": qpos.item(1),
             "x_velocity": x_velocity,
         }
         reward = np.array([x_velocity, 0.3 + reward_ctrl])

@@ -127,19 +127,26 @@ class MOWalker2dEnv(MOMujocoEnv):
         return ~healthy
 
     @cached_property
+    def _observed_qpos(self) -> np.ndarray:
+        return self._qpos[1:]
+
+    @cached_property
     def _speed_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # (-10, 10) as arrays, which ufuncs take faster than Python floats, and the buffer
         # of the clipped velocities
         return np.full(9, -MAX_SPEED), np.full(9, MAX_SPEED), np.empty(9)
 
+    def _reference(self, snapshot: np.ndarray) -> float:
+        return snapshot.item(0)  # x
+
     def _outcome(
         self, ctrl: np.ndarray, sq: float
     ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
         # objectives, observe and terminated on Python floats; see mo_mujoco_envs.base
-        after = self._qpos.copy()
-        x_after, height, angle = after.item(0), after.item(1), after.item(2)
-        x_velocity = (x_after - self._before.item(0)) / self.dt
-        self._before = after
+        qpos = self._qpos
+        x_after, height, angle = qpos.item(0), qpos.item(1), qpos.item(2)
+        x_velocity = (x_after - self._before) / self.dt
+        self._before = x_after
         reward_ctrl = -sq
         info = {
             "reward_forward": x_velocity,
@@ -152,9 +159,8 @@ class MOWalker2dEnv(MOMujocoEnv):
         }
         reward = np.array([x_velocity + 1.0, 4.0 + reward_ctrl + 1.0])
         low, high, qvel = self._speed_bounds
-        np.maximum(self._qvel, low, out=qvel)
-        np.minimum(qvel, high, out=qvel)
+        self._qvel.clip(low, high, out=qvel)  # np.clip is np.minimum(np.maximum(...))
         healthy = (
             HEIGHT_RANGE[0] < height < HEIGHT_RANGE[1] and ANGLE_RANGE[0] < angle < ANGLE_RANGE[1]
         )
-        return np.concatenate((after[1:], qvel)), reward, not healthy, info
+        return np.concatenate((self._observed_qpos, qvel)), reward, not healthy, info
