@@ -154,10 +154,10 @@ class MOAntEnv(MOMujocoEnv):
         }
         reward = np.array([x_velocity + 1.0 + reward_ctrl, y_velocity + 1.0 + reward_ctrl])
         obs = np.concatenate(self._observed)
-        # The observation holds the whole state but x and y. A finite sum proves every entry
-        # finite; an infinite one may be an overflow of finite entries, so only then look at
-        # each entry.
-        terminated = not math.isfinite(float(obs.sum()) + x_after + y_after) and not (
+        # The observation holds the whole state but x and y. A finite sum of squares proves
+        # every entry finite; an infinite one may be an overflow of finite entries, so only
+        # then look at each entry.
+        terminated = not math.isfinite(float(obs.dot(obs)) + x_after + y_after) and not (
             np.isfinite(qpos).all() and np.isfinite(obs).all()
         )
         return obs, reward, terminated, info
