@@ -326,6 +326,19 @@ def test_rgb_array_rendering_headless(monkeypatch):
     assert not np.array_equal(frame, moved)
 
 
+@pytest.mark.parametrize("env_id", mo_mujoco_envs.ENV_IDS)
+def test_rendering_follows_the_robot_with_its_track_camera(env_id):
+    env = gymnasium.make(env_id, render_mode="rgb_array", width=32, height=24)
+    model = env.unwrapped.model
+    track = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "track")
+    assert track >= 0
+    assert env.unwrapped.mujoco_renderer.camera_id == track
+    env.close()
+    fixed = gymnasium.make(env_id, render_mode="rgb_array", camera_id=-1)  # explicit wins
+    assert fixed.unwrapped.mujoco_renderer.camera_id == -1
+    fixed.close()
+
+
 def test_stale_xpos_is_why_ant_reads_qpos():
     # mj_step leaves derived positions from its last RK4 stage; qpos is the state after the step
     env = gymnasium.make("mo-Ant-v2").unwrapped

@@ -100,7 +100,9 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
     width, height : int
         Size of rendered frames.
     camera_id, camera_name : int or str, optional
-        Camera to render from; by default a free camera following the robot.
+        Camera to render from; by default the model's ``track`` camera, which follows the
+        robot (gymnasium 1.4's free camera ignores ``trackbodyid`` and loses a robot that
+        moves away), or a free camera if the model has none.
     reset_noise_scale : float, optional
         Half-width of the uniform noise added to every ``qpos`` and ``qvel`` entry at reset.
         Defaults to the robot's ``default_reset_noise_scale`` (0 but for Humanoid: 0.01).
@@ -244,6 +246,8 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         self.reward_dim = self.reward_space.shape[0]
 
         self.render_mode = render_mode
+        if camera_id is None and camera_name is None and _has_camera(self.model, "track"):
+            camera_name = "track"
         self.mujoco_renderer = MujocoRenderer(
             self.model,
             self.data,
@@ -349,3 +353,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
 
     def close(self) -> None:
         self.mujoco_renderer.close()
+
+
+def _has_camera(model: mujoco.MjModel, name: str) -> bool:
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name) >= 0
