@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -120,3 +122,42 @@ class MOAntEnv(MOMujocoEnv):
     def terminated(fields: Fields) -> np.ndarray:
         finite = np.isfinite(fields["qpos"]).all(axis=-1) & np.isfinite(fields["qvel"]).all(axis=-1)
         return ~finite
+
+    @cached_property
+    def _observed(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._qpos[2:], self._qvel
+
+    def _reference(self, snapshot: np.ndarray) -> tuple[float, float]:
+        return snapshot.item(0), snapshot.item(1)  # x, y
+
+    def _outcome(
+        self, ctrl: np.ndarray, sq: float
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, Any]]:
+        # objectives and terminated on Python floats; see mo_mujoco_envs.base
+        qpos = self._qpos
+        x_after, y_after = qpos.item(0), qpos.item(1)
+        x_before, y_before = self._before
+        x_velocity = (x_after - x_before) / self.dt
+        y_velocity = (y_after - y_before) / self.dt
+        self._before = x_after, y_after
+        reward_ctrl = -0.5 * sq
+        info = {
+            "reward_x": x_velocity,
+            "reward_y": y_velocity,
+            "reward_alive": 1.0,
+            "reward_ctrl": reward_ctrl,
+            "x_position": x_after,
+            "y_position": y_after,
+            "x_velocity": x_velocity,
+            "y_velocity": y_velocity,
+            "height": qpos.item(2),
+        }
+        reward = np.array([x_velocity + 1.0 + reward_ctrl, y_velocity + 1.0 + reward_ctrl])
+        obs = np.concatenate(self._observed)
+        # The observation holds the whole state but x and y. A finite sum of squares proves
+        # every entry finite; an infinite one may be an overflow of finite entries, so only
+        # then look at each entry.
+        terminated = not math.isfinite(float(obs.dot(obs)) + x_after + y_after) and not (
+            np.isfinite(qpos).all() and np.isfinite(obs).all()
+        )
+        return obs, reward, terminated, info
