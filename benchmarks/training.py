@@ -5,9 +5,10 @@ Usage::
     python benchmarks/training.py [--env mo-HalfCheetah-v2 | --env all] [--total-steps 200000]
         [--algo pg-meta-morl] [--before /tmp/before] [--repeats 1]
 
-Each run trains with the default config in a fresh process (``python -m`` of this file with
-``--child``), then, in the same process, times the raw physics: open-loop batched stepping of
-as many copies as the run's task rollouts use (n tasks x env copies), no policy. Printed per
+Each run trains with the default config in a fresh process (this file with ``--child``), and
+the same process times the raw physics just before and just after it (the faster counts):
+open-loop batched stepping of as many copies as the run's task rollouts use (n tasks x env
+copies), no policy. Printed per
 environment: learning env steps per second of the whole run (wall time of the iterations,
 including evaluation and task selection, excluding start-up) and during the rollouts, both as
 a fraction of that physics speed; evaluation steps per second as a fraction of the rollouts';
@@ -79,13 +80,14 @@ def child(env_id: str, algo: str, total_steps: int) -> dict[str, float]:
         ppo=ppo,
         algorithm=algo_config,
     )
-    result = train(settings, None, progress="none")
-    last = result.metrics[-1]
     dims = env_dims(env_id)
     if hasattr(algo_config, "resolved"):  # None fields take their per-environment values
         algo_config = algo_config.resolved(dims.reward_dim)
     tasks = getattr(algo_config, "num_tasks", None) or 6
     copies = tasks * ppo.with_env_copies_for(dims.max_episode_steps).num_envs
+    physics_before = physics_steps_per_second(env_id, copies)
+    result = train(settings, None, progress="none")
+    last = result.metrics[-1]
     return {
         "learning_steps": result.learning_steps,
         "eval_steps": result.eval_steps,
@@ -96,7 +98,8 @@ def child(env_id: str, algo: str, total_steps: int) -> dict[str, float]:
         "evaluation": last["eval_seconds"],
         "selection": last.get("selection_seconds", 0.0),
         "copies": copies,
-        "physics": physics_steps_per_second(env_id, copies),
+        # the faster of just before and just after the run: the machine may be shared
+        "physics": max(physics_before, physics_steps_per_second(env_id, copies)),
     }
 
 
