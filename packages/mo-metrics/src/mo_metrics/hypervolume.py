@@ -26,6 +26,7 @@ from bisect import bisect_left, bisect_right
 import numpy as np
 from numpy.typing import ArrayLike
 
+from mo_metrics._hv4d import hypervolume_4d
 from mo_metrics._limit_sets import limit_set_contributions, limit_set_hypervolume
 from mo_metrics._validation import as_maximise, as_points, as_ref, to_minimisation
 from mo_metrics.dominance import duplicated_rows, nondominated_mask, prune_dominated
@@ -203,6 +204,8 @@ def hypervolume_min(X: np.ndarray, ref: np.ndarray) -> float:
         return _hv2d(X, ref)
     if m == 3:
         return _hv3d(X, ref)
+    if m == 4 and n ** (m - 1) > _DENSE_GRID_CELLS:
+        return hypervolume_4d(X, ref)  # finds dominated rows itself
     if n ** (m - 1) > _DENSE_GRID_CELLS:
         # Dominated rows are harmless but cost pairs. A cheap pass by a few strong rows removes
         # nothing from a front, and then the exact filter is skipped; otherwise it pays off.
