@@ -76,19 +76,19 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
 def _ranked(
     X: np.ndarray, ref: np.ndarray
 ) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
-    """Per-column ranks (equal values share one, ``ref`` is rank n), the rows sorted by each
-    column, and the value of each rank."""
-    n = len(X)
-    dtype = np.int16 if n < np.iinfo(np.int16).max else np.int32
-    ranks, by_rank, values = [], [], []
-    for c in range(X.shape[1]):
-        column = X[:, c]
-        order = np.argsort(column, kind="stable")
-        ordered = column[order]
-        ranks.append(np.searchsorted(ordered, column).astype(dtype))
-        by_rank.append(order)
-        values.append(np.append(ordered, ref[c]))
-    return ranks, by_rank, values
+    """Per-column dense ranks (equal values share one), the rows sorted by each column, and the
+    value of each rank, ``ref`` from the last distinct value on (rank n is always ``ref``)."""
+    n, d = X.shape
+    order = np.argsort(X, axis=0, kind="stable")
+    ordered = np.take_along_axis(X, order, axis=0)
+    dense = np.zeros((n, d), dtype=np.intp)
+    np.cumsum(ordered[1:] != ordered[:-1], axis=0, out=dense[1:])
+    columns = np.arange(d)[None, :]
+    ranks = np.empty((d, n), dtype=np.int16 if n < np.iinfo(np.int16).max else np.int32)
+    ranks[columns, order] = dense
+    values = np.repeat(ref[:, None], n + 1, axis=1)
+    values[columns, dense] = ordered
+    return list(ranks), list(np.ascontiguousarray(order.T)), list(values)
 
 
 def _improvable_boxes(
