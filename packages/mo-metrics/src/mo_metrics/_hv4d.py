@@ -52,151 +52,133 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
     X = X[np.argsort(X[:, 3], kind="stable")]
     ranks, by_rank, values = _ranked(X[:, :3], ref[:3])
     if not blocks:
-        t, dominated = _improvable_boxes(ranks, by_rank, 0, n)
-        if 4 * int(np.count_nonzero(dominated)) > n:  # smaller matrices repay a second pass
-            return hypervolume_4d(X[~dominated], ref)
-        owner, source = _limit_pairs(ranks, by_rank[0], t, dominated, 0, n)
+        level = _level_one(ranks, by_rank, 0, n)
+        if isinstance(level, np.ndarray):  # many rows are dominated: drop them, start again
+            return hypervolume_4d(X[~level], ref)
+        t, owner, source = level
     else:
         parts = []
         step = max(1, _MATRIX_CELLS // (n + 1))
         for a in range(0, n, step):
-            b = min(n, a + step)
-            t_ab, dominated = _improvable_boxes(ranks, by_rank, a, b)
-            parts.append((t_ab, *_limit_pairs(ranks, by_rank[0], t_ab, dominated, a, b)))
-        t = [np.concatenate([part[0][c] for part in parts]) for c in range(3)]
+            level = _level_one(ranks, by_rank, a, min(n, a + step), restart=False)
+            assert not isinstance(level, np.ndarray)
+            parts.append(level)
+        t = np.concatenate([part[0] for part in parts], axis=1)
         owner = np.concatenate([part[1] for part in parts])
         source = np.concatenate([part[2] for part in parts])
-    exclusive = _box_volumes(ranks, t, values)
+    depth = ref[3] - X[:, 3]
+    coordinate = np.arange(3)[:, None]
+    # Empty boxes have t = p in some coordinate, hence no volume.
+    boxes = (values[coordinate, t] - values[coordinate, ranks]).prod(axis=0)
+    volume = float(depth @ boxes)
     if len(owner):
-        wide = [r.astype(np.intp) for r in ranks]
-        exclusive -= _limit_set_volumes(wide, [c.astype(np.intp) for c in t], owner, source, values)
-    return float((ref[3] - X[:, 3]) @ exclusive)
-
-
-def _ranked(
-    X: np.ndarray, ref: np.ndarray
-) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
-    """Per-column dense ranks (equal values share one), the rows sorted by each column, and the
-    value of each rank, ``ref`` from the last distinct value on (rank n is always ``ref``)."""
-    n, d = X.shape
-    order = np.argsort(X, axis=0, kind="stable")
-    ordered = np.take_along_axis(X, order, axis=0)
-    dense = np.zeros((n, d), dtype=np.intp)
-    np.cumsum(ordered[1:] != ordered[:-1], axis=0, out=dense[1:])
-    columns = np.arange(d)[None, :]
-    ranks = np.empty((d, n), dtype=np.int16 if n < np.iinfo(np.int16).max else np.int32)
-    ranks[columns, order] = dense
-    values = np.repeat(ref[:, None], n + 1, axis=1)
-    values[columns, dense] = ordered
-    return list(ranks), list(np.ascontiguousarray(order.T)), list(values)
-
-
-def _improvable_boxes(
-    ranks: list[np.ndarray], by_rank: list[np.ndarray], a: int, b: int
-) -> tuple[list[np.ndarray], np.ndarray]:
-    """Upper corners t (rank arrays) of the improvable boxes [p, t) of rows a..b-1, and which of
-    them are weakly dominated by an earlier row (their boxes are empty)."""
-    n = len(ranks[0])
-    dtype = ranks[0].dtype
-    rows = np.arange(a, b, dtype=dtype)[:, None]
-    own = [r[a:b] for r in ranks]
-    t = []
-    dominated = None
-    for c in range(3):
-        d, e = [k for k in range(3) if k != c]
-        columns = by_rank[c]
-        if b < n:
-            columns = columns[columns < b]
-        # A last, always-true column stands for "no cut": the box reaches ref there.
-        cutters = np.less_equal(_extended(ranks[d][columns], -1)[None, :], own[d][:, None])
-        cutters &= np.less_equal(_extended(ranks[e][columns], -1)[None, :], own[e][:, None])
-        cutters &= np.less(_extended(columns.astype(dtype), -1)[None, :], rows)
-        lowest = _extended(ranks[c][columns], n)[cutters.argmax(axis=1)]
-        if c == 0:  # an earlier row no worse in y, z and x weakly dominates p
-            dominated = lowest <= own[0]
-        t.append(np.maximum(lowest, own[c]))
-    assert dominated is not None
-    return t, dominated
-
-
-def _extended(row: np.ndarray, last: int) -> np.ndarray:
-    out = np.empty(len(row) + 1, dtype=row.dtype)
-    out[:-1] = row
-    out[-1] = last
-    return out
-
-
-def _limit_pairs(
-    ranks: list[np.ndarray],
-    by_x: np.ndarray,
-    t: list[np.ndarray],
-    dominated: np.ndarray,
-    a: int,
-    b: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(owner, source) row pairs: the earlier, non-dominated sources strictly inside the
-    improvable box of each owner in a..b-1 (``dominated`` flags rows a..b-1), sorted by owner
-    and then by the source's x rank."""
-    n = len(ranks[0])
-    own = [r[a:b] for r in ranks]
-    nonempty = (t[0] > own[0]) & (t[1] > own[1]) & (t[2] > own[2])
-    # Nothing is inside an empty box, nor does a dominated row enter a limit set.
-    upper = np.where(nonempty, t[0], 0)
-    dtype = ranks[0].dtype
-    after = np.arange(n, dtype=dtype)  # (earlier blocks' flags are lost: they only cost time)
-    after[a:b][dominated] = n
-    columns = by_x if b == n else by_x[by_x < b]
-    inside = np.less(ranks[0][columns][None, :], upper[:, None])
-    inside &= np.less(ranks[1][columns][None, :], t[1][:, None])
-    inside &= np.less(ranks[2][columns][None, :], t[2][:, None])
-    inside &= np.less(after[columns][None, :], np.arange(a, b, dtype=dtype)[:, None])
-    flat = np.flatnonzero(inside)
-    local = flat // len(columns)
-    source = columns[flat - local * len(columns)]
-    return local + a, source
-
-
-def _box_volumes(
-    lo: list[np.ndarray], hi: list[np.ndarray], values: list[np.ndarray]
-) -> np.ndarray:
-    volume = values[0][hi[0]] - values[0][lo[0]]
-    for c in range(1, len(lo)):
-        volume *= values[c][hi[c]] - values[c][lo[c]]
+        volume -= _limit_set_volumes(ranks.astype(np.intp), t, owner, source, values, depth)
     return volume
 
 
+def _ranked(X: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Dense ranks of every column (shape (3, n); equal values share one), the rows sorted by
+    each column (3, n), and the value of each rank (3, n + 1), ``ref`` from the last distinct
+    value on, so rank n always stands for ``ref``."""
+    n, d = X.shape
+    columns = np.ascontiguousarray(X.T)
+    order = np.argsort(columns, axis=1, kind="stable")
+    ordered = np.take_along_axis(columns, order, axis=1)
+    dense = np.zeros((d, n), dtype=np.intp)
+    np.cumsum(ordered[:, 1:] != ordered[:, :-1], axis=1, out=dense[:, 1:])
+    rows = np.arange(d)[:, None]
+    ranks = np.empty((d, n), dtype=np.int16 if n < np.iinfo(np.int16).max else np.int32)
+    ranks[rows, order] = dense
+    values = np.repeat(ref[:, None], n + 1, axis=1)
+    values[rows, dense] = ordered
+    return ranks, order, values
+
+
+def _level_one(
+    ranks: np.ndarray, by_rank: np.ndarray, a: int, b: int, *, restart: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | np.ndarray:
+    """Level one for rows a..b-1 against the rows before b.
+
+    Returns the upper corners t (ranks, shape (3, b - a)) of the improvable boxes [p, t) and
+    the (owner, source) pairs of every limit set: the earlier rows strictly inside the owner's
+    box, sorted by owner and then by the source's x rank. Rows weakly dominated by an earlier
+    row get empty boxes; as sources they are kept (they only cost time), unless ``restart``
+    and more than a quarter of the rows are dominated: then only the mask of the dominated
+    rows is returned, as filtering them and starting again is cheaper.
+    """
+    n = ranks.shape[1]
+    dtype = ranks.dtype
+    # Columns of the matrix for the cut in c: rows before b sorted by c, then one always-true
+    # column that stands for "no cut" (the box reaches ref in c).
+    columns = by_rank if b == n else np.stack([order[order < b] for order in by_rank])
+    sorted_columns = np.empty((4, 3, b + 1), dtype=dtype)
+    sorted_columns[:3, :, :b] = ranks[:, columns]
+    sorted_columns[3, :, :b] = columns
+    sorted_columns[:, :, b] = -1
+    lowest_rank = np.empty((3, b + 1), dtype=dtype)
+    lowest_rank[:, :b] = sorted_columns[[0, 1, 2], [0, 1, 2], :b]
+    lowest_rank[:, b] = n
+    own = ranks[:, a:b]
+    rows = np.arange(a, b, dtype=dtype)[:, None]
+    t = np.empty((3, b - a), dtype=dtype)
+    for c, d, e in ((0, 1, 2), (1, 0, 2), (2, 0, 1)):
+        earlier = np.less(sorted_columns[3, c][None, :], rows)
+        cutters = np.less_equal(sorted_columns[d, c][None, :], own[d][:, None])
+        cutters &= np.less_equal(sorted_columns[e, c][None, :], own[e][:, None])
+        cutters &= earlier
+        np.maximum(lowest_rank[c][cutters.argmax(axis=1)], own[c], out=t[c])
+        if c == 0:
+            earlier_by_x = earlier[:, :b]
+            if restart:  # an earlier row no worse in y, z and x weakly dominates p: t_x = p_x
+                dominated = t[0] == own[0]
+                if 4 * int(np.count_nonzero(dominated)) > b - a:
+                    return dominated
+    nonempty = (t > own).all(axis=0)
+    upper = np.where(nonempty, t[0], 0)  # nothing is inside an empty box
+    by_x = sorted_columns[:3, 0, :b]
+    inside = np.less(by_x[0][None, :], upper[:, None])
+    inside &= np.less(by_x[1][None, :], t[1][:, None])
+    inside &= np.less(by_x[2][None, :], t[2][:, None])
+    inside &= earlier_by_x
+    flat = np.flatnonzero(inside)
+    local = flat // b
+    return t, local + a, columns[0][flat - local * b]
+
+
 def _limit_set_volumes(
-    ranks: list[np.ndarray],
-    t: list[np.ndarray],
+    ranks: np.ndarray,
+    t: np.ndarray,
     owner: np.ndarray,
     source: np.ndarray,
-    values: list[np.ndarray],
-) -> np.ndarray:
-    """3-D hypervolume of the limit set of every row (0 for rows without one); ``ranks`` are
-    the intp ranks of x, y and z, ``t`` the upper corners of the boxes."""
-    n_sets = len(t[0])
-    n_ranks = len(values[0])
-    of_source = [r[source] for r in ranks]
-    of_owner = [r[owner] for r in ranks]
-    limit = [np.maximum(q, p) for q, p in zip(of_source, of_owner, strict=True)]
+    values: np.ndarray,
+    depth: np.ndarray,
+) -> float:
+    """Sum over the rows of depth times the 3-D hypervolume of the row's limit set; ``ranks``
+    (intp) and ``t`` have shape (3, n)."""
+    n_sets = t.shape[1]
+    n_ranks = values.shape[1]
+    of_source = ranks[:, source]
+    of_owner = ranks[:, owner]
+    limit = np.maximum(of_source, of_owner)
     size = np.bincount(owner, minlength=n_sets)
     by_y = None
     if int(size @ size) > _PRUNE_RATIO * len(owner):
-        face = [np.less_equal(q, p) for q, p in zip(of_source, of_owner, strict=True)]
+        face = np.less_equal(of_source, of_owner)
         kept, by_y = _not_face_dominated(owner, limit, face, n_ranks)
-        if kept is not None:
-            owner = owner[kept]
-            limit = [c[kept] for c in limit]
-            renumbered = np.full(len(of_owner[0]), -1)
-            renumbered[kept] = np.arange(len(kept))
-            by_y = renumbered[by_y]
-            by_y = by_y[by_y >= 0]
-            size = np.bincount(owner, minlength=n_sets)
+        owner = owner[kept]
+        limit = limit[:, kept]
+        renumbered = np.full(len(face[0]), -1)
+        renumbered[kept] = np.arange(len(kept))
+        by_y = renumbered[by_y]
+        by_y = by_y[by_y >= 0]
+        size = np.bincount(owner, minlength=n_sets)
     if int(size @ size) > _GRID_CELLS:
-        return _set_volumes(limit, owner, t, n_sets, values)
+        hi = list(t.astype(np.intp))
+        volumes = _set_volumes(list(limit), owner, hi, n_sets, list(values))
+        return float(depth @ volumes)
     if by_y is None:
         by_y = _sorted_within(owner, limit[1], n_ranks)
-    return _grid_volumes(limit, owner, size, by_y, t, values)
+    return _grid_volumes(limit, owner, size, by_y, t, values, depth)
 
 
 def _sorted_within(sets: np.ndarray, key: np.ndarray, n_ranks: int) -> np.ndarray:
@@ -207,10 +189,10 @@ def _sorted_within(sets: np.ndarray, key: np.ndarray, n_ranks: int) -> np.ndarra
 
 
 def _not_face_dominated(
-    sets: np.ndarray, limit: list[np.ndarray], face: list[np.ndarray], n_ranks: int
-) -> tuple[np.ndarray | None, np.ndarray]:
-    """Indices of the limit points that no face point of the same set dominates (None if there
-    is no face point), and the order of all points by (set, y).
+    sets: np.ndarray, limit: np.ndarray, face: np.ndarray, n_ranks: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the limit points that no face point of the same set dominates, and the order
+    of all points by (set, y); ``limit`` and ``face`` have shape (3, n_points).
 
     A face point f of coordinate c equals its owner p in c and is free in the other two, a and
     b; every limit point is no better than p in c, so f dominates those no better in a and b.
@@ -221,22 +203,19 @@ def _not_face_dominated(
     of identical limit points the first always stays.
     """
     by_y = _sorted_within(sets, limit[1], n_ranks)
-    if not (face[0].any() or face[1].any() or face[2].any()):
-        return None, by_y
-    offset = sets.astype(np.int64) * n_ranks
     # Lowering each set's values below those of the sets before it segments the minima.
-    lowered = [c - offset for c in limit]
-    dominated = np.zeros(len(sets), dtype=bool)
-    never = np.iinfo(np.int64).max
+    lowered = limit[1:] - sets * n_ranks
+    never = np.iinfo(lowered.dtype).max
+    dominated = np.empty(len(sets), dtype=bool)
+    dominated[0] = False
     for c, b, order in ((2, 1, None), (1, 2, None), (0, 2, by_y)):
-        if not face[c].any():
-            continue
-        worse = lowered[b] if order is None else lowered[b][order]
-        is_face = face[c] if order is None else face[c][order]
-        best = np.where(is_face, worse, never)
+        worse = lowered[b - 1] if order is None else lowered[b - 1][order]
+        best = np.where(face[c] if order is None else face[c][order], worse, never)
         np.minimum.accumulate(best, out=best)
         hit = np.less_equal(best[:-1], worse[1:])
-        if order is None:
+        if c == 2:
+            dominated[1:] = hit
+        elif order is None:
             dominated[1:] |= hit
         else:
             dominated[order[1:][hit]] = True
@@ -244,18 +223,20 @@ def _not_face_dominated(
 
 
 def _grid_volumes(
-    P: list[np.ndarray],
+    P: np.ndarray,
     sets: np.ndarray,
     size: np.ndarray,
     by_y: np.ndarray,
-    hi: list[np.ndarray],
-    values: list[np.ndarray],
-) -> np.ndarray:
-    """3-D hypervolume of every set on dense grids.
+    hi: np.ndarray,
+    values: np.ndarray,
+    depth: np.ndarray,
+) -> float:
+    """Sum over the sets of depth times the 3-D hypervolume of the set, on dense grids.
 
-    ``P`` holds the (intp) rank arrays of x, y and z, sorted by (set, x); ``sets`` the set of
-    each point, ``size`` the size of each set (some may be empty), ``by_y`` the order of the points by (set,
-    y) and ``hi`` the upper corner of each set, above all of its points.
+    ``P`` holds the (intp) ranks of the points, shape (3, n_points), sorted by (set, x);
+    ``sets`` the set of each point, ``size`` the size of each set (some may be empty),
+    ``by_y`` the order of the points by (set, y), ``hi`` the upper corner of each set (ranks,
+    shape (3, n_sets)), above all of its points, and ``depth`` the weight of each set.
 
     Set s of k points gets a k x k grid: column B (a y position) holds, at x position A, the z
     of the point at A if its y position is at most B, else the top; a running minimum along A
@@ -264,35 +245,37 @@ def _grid_volumes(
     leaking into the next.
     """
     n_points = len(sets)
-    n_ranks = len(values[0])
+    n_ranks = values.shape[1]
     start = np.cumsum(size) - size
     first = start[sets]
     y_position = np.empty(n_points, dtype=np.intp)
     y_position[by_y] = np.arange(n_points)
     y_position -= first
-    nonempty = np.flatnonzero(size)
-    last = start[nonempty] + size[nonempty] - 1
-    width = []
-    for c, order in ((0, None), (1, by_y)):
-        ordered = P[c] if order is None else P[c][order]
-        upper = np.empty_like(ordered)
-        upper[:-1] = ordered[1:]
-        upper[last] = hi[c][nonempty]
-        width.append(values[c][upper] - values[c][ordered])
+    # Widths of the x and y positions: up to the next point of the set, the last one up to hi.
+    top = hi[:, sets]
+    last = np.empty(n_points, dtype=bool)
+    last[-1] = True
+    np.not_equal(sets[1:], sets[:-1], out=last[:-1])
+    ordered = np.stack([P[0], P[1][by_y]])
+    upper = np.empty_like(ordered)
+    upper[:, :-1] = ordered[:, 1:]
+    upper = np.where(last, top[:2], upper)
+    rows = np.arange(2)[:, None]
+    width = values[rows, upper] - values[rows, ordered]
     # Column g (one per point slot: set sets[g], y position g - first[g]) has size[sets[g]] cells.
     length = size[sets]
     column_start = np.cumsum(length) - length
     n_cells = int(column_start[-1] + length[-1])
     row = np.arange(n_cells) - np.repeat(column_start - first, length)  # global x position
     covers = np.less_equal(y_position[row], np.repeat(np.arange(n_points) - first, length))
-    top = np.repeat(hi[2][sets], length)
+    ceiling = np.repeat(top[2], length)
     lowered = np.repeat(np.arange(n_points) * n_ranks, length)
-    lowest = np.where(covers, P[2][row], top)
+    lowest = np.where(covers, P[2][row], ceiling)
     lowest -= lowered
     np.minimum.accumulate(lowest, out=lowest)
     lowest += lowered
     z = values[2]
-    heights = z[top] - z[lowest]
+    heights = z[ceiling] - z[lowest]
     heights *= width[0][row]
     areas = np.add.reduceat(heights, column_start) * width[1]
-    return np.bincount(sets, weights=areas, minlength=len(size))
+    return float(areas @ depth[sets])
