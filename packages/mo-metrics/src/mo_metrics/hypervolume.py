@@ -8,7 +8,11 @@ every objective are kept. The algorithm depends on the number of objectives m:
   lists (bisect), O(n log n); every point adds its exclusive area times its remaining depth.
 - m >= 4, tiny sets (a full grid of at most 8000 cells): a dense grid over m-1 objectives, no
   Python loop over points.
-- m >= 4 otherwise: exclusive volumes against limit sets (the WFG identity), computed for all
+- m = 4 otherwise: the sweep over the fourth objective of HV4D (each point's exclusive 3-D
+  volume against the points before it), vectorised in two levels: all-pairs boolean matrices for
+  the improvable boxes and limit sets, then one dense grid per (pruned) limit set, all at once
+  (see :mod:`mo_metrics._hv4d`). O(n^2) pairs.
+- m >= 5 otherwise: exclusive volumes against limit sets (the WFG identity), computed for all
   points of a recursion level at once in flat numpy arrays, with two cheap reductions that keep
   the limit sets of fronts tiny (see :mod:`mo_metrics._limit_sets`). O(n^2) pairs at the top
   level; the deeper levels depend on the data, exponentially in m in the worst case.
@@ -74,9 +78,10 @@ def hypervolume(
 
     Notes
     -----
-    O(n log n) for m <= 3. For m >= 4: exclusive volumes against limit sets (the WFG identity),
-    every point of a recursion level at once, O(n^2) pairs at the top level (see the module
-    docstring).
+    O(n log n) for m <= 3. For m = 4: the HV4D sweep over the fourth objective, O(n^2) pairs
+    in boolean matrices, then small dense grids. For m >= 5: exclusive volumes against limit
+    sets (the WFG identity), every point of a recursion level at once, O(n^2) pairs at the top
+    level (see the module docstring).
 
     Examples
     --------

@@ -1,0 +1,158 @@
+"""The 4-D hypervolume path (all-pairs matrices, face pruning, dense grids) against moocore and a
+brute-force cell count, on the inputs that exercise each of its branches."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+import mo_metrics
+from mo_metrics import _hv4d
+
+moocore = pytest.importorskip("moocore")
+
+RTOL = 1e-9
+
+
+def sphere_front(rng, n):
+    points = np.abs(rng.standard_normal((n, 4)))
+    return points / np.linalg.norm(points, axis=1, keepdims=True)
+
+
+def cell_count(points, ref):
+    """Brute force for integer points (maximised): the number of unit cells they dominate."""
+    points = np.asarray(points, dtype=int)
+    ref = np.asarray(ref, dtype=int)
+    top = points.max(axis=0)
+    corners = np.array(
+        list(itertools.product(*(range(r, t) for r, t in zip(ref, top, strict=True))))
+    )
+    if len(corners) == 0:
+        return 0
+    covered = (points[None, :, :] >= corners[:, None, :] + 1).all(axis=2).any(axis=1)
+    return int(covered.sum())
+
+
+def check(points, ref, expected=None):
+    ours = mo_metrics.hypervolume(points, ref=ref)
+    theirs = moocore.hypervolume(points, ref=ref, maximise=True)
+    assert ours == pytest.approx(theirs, rel=RTOL, abs=1e-12)
+    if expected is not None:
+        assert ours == expected
+    return ours
+
+
+@pytest.mark.parametrize("n", [21, 40, 80, 200, 400])
+def test_sphere_fronts(n):
+    # From just above the dense-grid cut-off (21**3 > 8000 cells) to sets whose limit sets are
+    # large enough to be pruned.
+    rng = np.random.default_rng(n)
+    for _ in range(3):
+        check(sphere_front(rng, n), -0.1 * rng.random(4))
+
+
+@pytest.mark.parametrize("n", [30, 200])
+def test_uniform_clouds(n):
+    # Most points are dominated: the matrices are built again on the non-dominated rows.
+    rng = np.random.default_rng(10 + n)
+    for _ in range(3):
+        check(rng.random((n, 4)), np.zeros(4))
+
+
+def test_front_with_a_few_dominated_points():
+    # Fewer than a quarter dominated: they stay as limit-set sources and must add nothing.
+    rng = np.random.default_rng(3)
+    front = sphere_front(rng, 150)
+    dominated = front[:20] * rng.uniform(0.5, 0.99, size=(20, 1))
+    expected = check(front, np.zeros(4))
+    assert check(np.concatenate([front, dominated]), np.zeros(4)) == pytest.approx(
+        expected, rel=1e-12
+    )
+
+
+def test_duplicates_add_nothing():
+    rng = np.random.default_rng(4)
+    front = sphere_front(rng, 120)
+    expected = check(front, np.zeros(4))
+    copies = np.concatenate([front, front[:60], front[:10]])
+    shuffled = copies[rng.permutation(len(copies))]
+    assert check(shuffled, np.zeros(4)) == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("column", range(4))
+def test_ties_in_one_objective(column):
+    # Few distinct values in one objective: many equal ranks, ties in the swept objective when
+    # column == 3 (a dominated row may then come before the row that dominates it).
+    rng = np.random.default_rng(5 + column)
+    points = sphere_front(rng, 200)
+    points[:, column] = np.round(points[:, column] * 4) / 4
+    check(points, np.zeros(4))
+
+
+def test_integer_grids_match_the_cell_count():
+    # Ties everywhere, duplicates and dominated points, checked against the cell count.
+    rng = np.random.default_rng(6)
+    for n in (25, 60, 150):
+        points = rng.integers(0, 6, size=(n, 4)).astype(float)
+        ref = np.zeros(4)
+        check(points, ref, expected=float(cell_count(points, ref)))
+
+
+def test_integer_fronts_match_the_cell_count():
+    # A front on an integer simplex (x + y + z + w = 8): ties in every objective, nothing dominated.
+    points = np.array(
+        [p for p in itertools.product(range(9), repeat=4) if sum(p) == 8], dtype=float
+    )
+    assert len(points) == 165
+    check(points, np.zeros(4), expected=float(cell_count(points, np.zeros(4))))
+    # Shifted so that some points lie on the faces of the reference box: they add nothing.
+    ref = np.array([1.0, 0.0, 2.0, 0.0])
+    inside = points[(points > ref).all(axis=1)]
+    ours = check(points, ref, expected=float(cell_count(inside, ref)))
+    assert ours == mo_metrics.hypervolume(inside, ref=ref)
+
+
+def test_points_on_the_reference_faces_add_nothing():
+    rng = np.random.default_rng(7)
+    front = sphere_front(rng, 100)
+    on_faces = sphere_front(rng, 40)
+    on_faces[np.arange(40), rng.integers(0, 4, size=40)] = 0.0  # equal to ref in one objective
+    expected = check(front, np.zeros(4))
+    assert check(np.concatenate([front, on_faces]), np.zeros(4)) == pytest.approx(
+        expected, rel=1e-12
+    )
+
+
+def test_one_point_above_many_others():
+    # The last point in the sweep has every earlier point strictly inside its box (no cut, no
+    # face point): one big limit set, no pruning.
+    rng = np.random.default_rng(8)
+    rest = 0.5 * sphere_front(rng, 60)
+    corner = np.array([[0.9, 0.9, 0.9, 0.01]])
+    check(np.concatenate([rest, corner]), np.zeros(4))
+
+
+def test_blocks_of_rows():
+    # More rows than one matrix holds: level one runs in blocks after an exact dominance filter.
+    rng = np.random.default_rng(9)
+    front = sphere_front(rng, 1100)
+    points = np.concatenate([front, 0.9 * front[:50], front[:5]])
+    check(points, np.zeros(4))
+
+
+def test_limit_sets_too_large_for_grids(monkeypatch):
+    # Past the grid budget the limit sets go to the general limit-set machinery.
+    monkeypatch.setattr(_hv4d, "_GRID_CELLS", 16)
+    rng = np.random.default_rng(10)
+    check(sphere_front(rng, 150), np.zeros(4))
+    points = rng.integers(0, 6, size=(80, 4)).astype(float)
+    check(points, np.zeros(4), expected=float(cell_count(points, np.zeros(4))))
+
+
+def test_small_blocks(monkeypatch):
+    # Blocks of a few rows each: the columns of a block stop at its last row.
+    monkeypatch.setattr(_hv4d, "_MATRIX_CELLS", 2000)
+    rng = np.random.default_rng(11)
+    check(sphere_front(rng, 150), np.zeros(4))
+    points = rng.integers(0, 6, size=(90, 4)).astype(float)
+    check(points, np.zeros(4), expected=float(cell_count(points, np.zeros(4))))
