@@ -94,3 +94,26 @@ def test_evaluation_lets_the_env_decide_about_clipping(env_id, energy_per_step):
         result.episode_returns[..., 1], energy_per_step * result.episode_lengths
     )
     env.close()
+
+
+@pytest.mark.parametrize("env_id", ["mo-ToyPointMass-v0", "mo-Humanoid-v2"])
+def test_evaluate_many_equals_one_evaluate_call_per_stack(env_id):
+    # one vector env for all the stacks' episodes, each stack with the seeds its own call would
+    # get (Humanoid's resets are noisy, so the seeds matter), the counters advanced alike
+    from pgmm.config import PPOConfig, RunConfig
+    from pgmm.workbench import Workbench
+
+    run = RunConfig(env_id=env_id, total_steps=10_000, seed=3, eval_episodes=2)
+    ppo = PPOConfig(steps_per_task=64, num_envs=2, num_minibatches=2, update_epochs=1)
+    together, apart = Workbench(run, ppo), Workbench(run, ppo)
+    stacks = [together.new_policy(k) for k in (3, 1, 2)]
+    try:
+        many = together.evaluate_many(stacks)
+        one_by_one = [apart.evaluate(stack) for stack in stacks]
+        for a, b in zip(many, one_by_one, strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert together.counters.evaluations == apart.counters.evaluations == 3
+        assert together.counters.eval_steps == apart.counters.eval_steps
+    finally:
+        together.close()
+        apart.close()
