@@ -34,7 +34,10 @@ def constant_policy():
 
 
 # --- the toy env as registered ids, so the algorithms, trainer and CLI can run on it ----------
-def _toy_vector_entry_point(num_envs: int, *, autoreset_mode=None, nan_after=None, **kwargs):
+def _toy_vector_entry_point(
+    num_envs: int, *, autoreset_mode=None, nan_after=None, num_threads=None, **kwargs
+):
+    # num_threads: pgmm passes the physics threads; the toy env steps in numpy, without threads
     from gymnasium.vector import AutoresetMode
 
     from tests.algo.toy_env import make_toy_vector_env

@@ -4,7 +4,10 @@ A benchmark is the grid environments × algorithms × seeds, every run with the 
 same evaluation and the same step accounting. Each run lives in ``OUT/runs/<env>/<algo>/s<seed>``;
 a finished run leaves ``done.json`` there and is skipped by the next ``pgmm bench`` on the same
 ``OUT`` (an unfinished one is resumed from its checkpoint), so an interrupted benchmark continues
-where it stopped. ``--jobs`` runs that many runs in parallel processes.
+where it stopped. The grid is planned (:func:`grid_runs`), handed to an executor
+(:mod:`pgmm.executors`: ``--jobs`` parallel processes on this machine, or ``--backend ray``,
+one Ray task per run on a cluster, :mod:`pgmm.ray_backend`), and the table and figures are
+built from the folders the runs leave, whichever executor ran them.
 
 Outputs:
 
@@ -29,21 +32,27 @@ import dataclasses
 import io
 import json
 import math
+import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 
 import mo_metrics
 from pgmm.config import PPOConfig, RunConfig
-from pgmm.envs import env_dims
+from pgmm.envs import available_cpus, env_dims
+from pgmm.executors import DONE_FILE, GridError, GridProgress, GridRun, recorded_steps, run_local
 from pgmm.runs import RunFolder, atomic_write_text
 from pgmm.trainer import Settings, algorithm_spec
 
-DONE_FILE = "done.json"
+BACKENDS = ("local", "ray")
+
+RAY_THREADS = 2
+"""CPUs (physics threads) a Ray task asks for without ``--threads``: a grid finishes soonest
+with many runs of few threads each, since a run's PPO updates use one core whatever its
+physics threads (see the README for the measured speed-up of 2 threads over 1)."""
 
 ALGORITHM_LABELS = {
     "ra": "RA",
@@ -191,57 +200,137 @@ def make_plan(
     )
 
 
-def _run_one(settings_record: dict[str, Any], folder: str) -> str:
-    """Train one grid cell (in a worker process); resumes an unfinished folder."""
-    from pgmm.trainer import train
-
-    settings = Settings.from_dict(settings_record)
-    path = Path(folder)
-    resume = (path / "config.json").exists()
-    result = train(settings, path, resume=resume, progress="none")
-    positive = settings.run.positive_front_only
-    summary = {
-        "hypervolume": result.archive.hypervolume(positive_only=positive),
-        "sparsity": result.archive.sparsity(positive_only=positive),
-        "archive_size": len(result.archive),
-        "learning_steps": result.learning_steps,
-        "eval_steps": result.eval_steps,
-    }
-    atomic_write_text(path / DONE_FILE, json.dumps(summary, indent=2) + "\n")
-    return folder
+def _comparable(record: dict[str, Any]) -> dict[str, Any]:
+    """A run's settings without the physics threads, which do not change its results."""
+    record = json.loads(json.dumps(record))
+    record.get("run", {}).pop("threads", None)
+    return record
 
 
-def run_grid(plan: BenchPlan, out: Path, *, jobs: int = 1, log: Any = print) -> list[Path]:
-    """Run every unfinished cell of the grid; returns the folders that were (re)run."""
-    if jobs <= 0:
-        raise ValueError(f"--jobs: expected a positive number, got {jobs}")
-    todo = []
+def grid_runs(
+    plan: BenchPlan, out: Path, *, threads: int | None = None
+) -> tuple[list[GridRun], list[GridRun]]:
+    """The grid's runs as ``(finished, to_run)``; refuses a folder holding other settings."""
+    finished, todo = [], []
     for env in plan.envs:
         for algo in plan.algos:
             for seed in plan.seeds:
                 folder = plan.run_dir(out, env, algo, seed)
-                record = plan.settings(env, algo, seed).to_dict()
+                settings = plan.settings(env, algo, seed)
+                settings = dataclasses.replace(
+                    settings, run=dataclasses.replace(settings.run, threads=threads)
+                )
+                record = settings.to_dict()
+                done_steps = 0
                 if (folder / "config.json").exists():
                     stored = RunFolder.open(folder).config()
-                    if stored != json.loads(json.dumps(record)):
+                    if _comparable(stored) != _comparable(record):
                         raise ValueError(
                             f"--out: {folder} holds a run with other settings than this "
                             "benchmark's; use another --out (or delete that folder)"
                         )
-                if (folder / DONE_FILE).exists():
-                    log(f"skip (finished): {folder}")
-                    continue
-                todo.append((record, str(folder)))
-    if jobs == 1:
-        for record, folder in todo:
-            log(f"run: {folder}")
-            _run_one(record, folder)
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(_run_one, record, folder) for record, folder in todo]
-            for future in futures:
-                log(f"finished: {future.result()}")
-    return [Path(folder) for _, folder in todo]
+                    done_steps = recorded_steps(folder)
+                run = GridRun(
+                    env=env,
+                    algo=algo,
+                    seed=seed,
+                    record=record,
+                    rel=folder.relative_to(out).as_posix(),
+                    budget=plan.total_steps[env],
+                    threads=threads,
+                    done_steps=done_steps,
+                )
+                (finished if (folder / DONE_FILE).exists() else todo).append(run)
+    return finished, todo
+
+
+def grid_summary(plan: BenchPlan, out: Path) -> str:
+    """What the grid will do: its runs, their learning-step budgets, what is left to run."""
+    finished, todo = grid_runs(plan, Path(out))
+    runs = finished + todo
+    total = sum(run.budget for run in runs)
+    per_env = ", ".join(f"{env} {plan.total_steps[env]:,}" for env in plan.envs)
+    left = sum(max(0, run.budget - run.done_steps) for run in todo)
+    resumed = sum(1 for run in todo if run.done_steps)
+    return (
+        f"grid: {len(runs)} runs ({len(plan.envs)} environments x {len(plan.algos)} algorithms "
+        f"x {len(plan.seeds)} seeds), {total:,} learning steps in all (per run: {per_env})\n"
+        f"{len(finished)} finished, {len(todo)} to run ({resumed} resume from a checkpoint), "
+        f"{left:,} learning steps left"
+    )
+
+
+def run_grid(
+    plan: BenchPlan,
+    out: Path,
+    *,
+    jobs: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    threads: int | None = None,
+    max_retries: int = 3,
+    sync_seconds: float = 30.0,
+    log: Any = print,
+    progress_stream: TextIO | bool = True,
+) -> list[Path]:
+    """Run every unfinished run of the grid; returns the folders that were (re)run.
+
+    ``backend='local'`` trains in this process (``jobs=1``) or a pool of ``jobs`` processes,
+    each with ``threads`` physics threads (default: this machine's CPUs shared among the jobs).
+    ``backend='ray'`` makes every run a Ray task asking for ``threads`` CPUs (default
+    :data:`RAY_THREADS`) on the cluster at ``address`` (see :mod:`pgmm.ray_backend`). Raises
+    :class:`~pgmm.executors.GridError` after the other runs finish if some run failed.
+    ``progress_stream`` gets the grid's status line (``True``: standard error; ``False``: none).
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"--backend: expected one of {list(BACKENDS)}, got {backend!r}")
+    if jobs <= 0:
+        raise ValueError(f"--jobs: expected a positive number, got {jobs}")
+    if threads is not None and threads <= 0:
+        raise ValueError(f"--threads: expected a positive number, got {threads}")
+    if backend == "local" and address is not None:
+        raise ValueError("--address: only with --backend ray")
+    if backend == "ray" and jobs != 1:
+        raise ValueError("--jobs: only with --backend local (Ray runs as many as fit)")
+    if threads is None:
+        threads = RAY_THREADS if backend == "ray" else _local_threads(jobs)
+    if backend == "ray":
+        from pgmm.ray_backend import require_ray
+
+        require_ray()  # before any work: the install hint, not a traceback
+    finished, todo = grid_runs(plan, out, threads=threads)
+    for run in finished:
+        log(f"skip (finished): {plan.run_dir(out, run.env, run.algo, run.seed)}")
+    stream = sys.stderr if progress_stream is True else (progress_stream or None)
+    progress = GridProgress(todo, finished=len(finished), log=log, stream=stream)
+    try:
+        if backend == "ray":
+            from pgmm.ray_backend import run_ray
+
+            run_ray(
+                todo,
+                out,
+                progress,
+                address=address,
+                max_retries=max_retries,
+                sync_seconds=sync_seconds,
+            )
+        else:
+            run_local(todo, out, progress, jobs=jobs)
+    finally:
+        progress.close()
+    if progress.failures:
+        details = "; ".join(f"{run.name}: {error}" for run, error in progress.failures)
+        raise GridError(
+            f"{len(progress.failures)} of {len(todo)} runs failed ({details}); the other runs "
+            "are in the table, and the next `pgmm bench` retries the failed ones"
+        )
+    return [out / run.rel for run in todo]
+
+
+def _local_threads(jobs: int) -> int | None:
+    """One run: every CPU (``None``); a pool: the CPUs shared among its processes."""
+    return None if jobs == 1 else max(1, available_cpus() // jobs)
 
 
 # --- the table -----------------------------------------------------------------------------------
@@ -516,10 +605,22 @@ def plot_adaptation(curves: dict[str, list[float]], path: Path, env: str) -> Pat
 
 
 def run_bench(
-    plan: BenchPlan, out: str | Path, *, jobs: int = 1, adaptation: bool = False, log: Any = print
+    plan: BenchPlan,
+    out: str | Path,
+    *,
+    jobs: int = 1,
+    adaptation: bool = False,
+    log: Any = print,
+    **grid: Any,
 ) -> str:
-    """Run the grid, then write the table, the front plots and (optionally) Fig. 5."""
+    """Run the grid, then write the table, the front plots and (optionally) Fig. 5.
+
+    ``grid`` takes the options of :func:`run_grid` (``backend``, ``address``, ``threads``, ...).
+    The table and figures are written even when some runs failed; then the
+    :class:`~pgmm.executors.GridError` is raised.
+    """
     out = Path(out)
+    log(grid_summary(plan, out))
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(
         out / "plan.json",
@@ -530,9 +631,15 @@ def run_bench(
         )
         + "\n",
     )
-    run_grid(plan, out, jobs=jobs, log=log)
+    failure = None
+    try:
+        run_grid(plan, out, jobs=jobs, log=log, **grid)
+    except GridError as exc:
+        failure = exc
     markdown = write_table(plan, out)
     plot_fronts(plan, out)
+    if failure is not None:
+        raise failure
     if adaptation:
         for env in plan.envs:
             curves = adaptation_curves(plan, out, env)

@@ -174,9 +174,18 @@ class RunConfig:
         default=True,
         metadata=_doc("as PGMORL, leave objective vectors with a negative entry out of HV/S"),
     )
+    threads: int | None = field(
+        default=None,
+        metadata=_doc(
+            "physics threads of each vector env (None: the CPUs this process may use, up to "
+            "the env copies); results do not depend on it, so a resumed run may change it"
+        ),
+    )
 
     def __post_init__(self) -> None:
         _check_positive(self, "total_steps", "eval_episodes")
+        if self.threads is not None:
+            _check_positive(self, "threads")
         if self.seed < 0:
             raise ValueError(f"seed: expected a non-negative integer, got {self.seed}")
         if self.objective_estimate not in ("evaluate", "rollout"):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import os
 from dataclasses import dataclass
 
 import gymnasium
@@ -64,6 +65,28 @@ def env_dims(env_id: str) -> EnvDims:
         )
     finally:
         env.close()
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+def physics_threads(threads: int | None, copies: int) -> int:
+    """Threads to step ``copies`` env copies with: ``threads`` (or every available CPU when it
+    is ``None``), never more than the copies, since a thread steps whole copies.
+
+    Examples
+    --------
+    >>> physics_threads(8, 3)
+    3
+    >>> physics_threads(2, 24)
+    2
+    """
+    wanted = available_cpus() if threads is None else threads
+    return max(1, min(wanted, copies))
 
 
 def reward_dim_of(env_id: str) -> int:

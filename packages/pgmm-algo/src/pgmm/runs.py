@@ -8,6 +8,10 @@ Layout of a run folder::
     policies.pt      weights of the meta-policy and of every archived policy
     checkpoint.pt    full training state, rewritten atomically after every iteration
 
+:func:`read_run_files` and :func:`write_run_files` turn a run folder into ``{name: bytes}`` and
+back, so a run can train in a scratch folder on another machine and ship its files home (the
+bench grid's Ray backend does; no shared filesystem needed).
+
 Every file is replaced atomically (write to a temporary file in the same folder, fsync, rename),
 so a run killed with SIGKILL at any moment leaves the previous iteration's files intact: at most
 one iteration is lost. Weights and checkpoints are plain ``torch.save`` dictionaries of tensors and
@@ -199,3 +203,40 @@ class RunFolder:
             return []
         with file.open(newline="", encoding="utf-8") as f:
             return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def read_run_files(path: str | os.PathLike[str]) -> dict[str, bytes]:
+    """The files of a run folder, ``{name: content}``; ``{}`` if the folder does not exist.
+
+    Only the folder's top-level files are taken (not ``tensorboard/``), and not the hidden
+    temporary files an atomic write leaves while it runs.
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        return {}
+    return {
+        entry.name: entry.read_bytes()
+        for entry in sorted(folder.iterdir())
+        if entry.is_file() and not entry.name.startswith(".")
+    }
+
+
+def write_run_files(
+    path: str | os.PathLike[str], files: Mapping[str, bytes], *, last: Sequence[str] = ()
+) -> None:
+    """Write files read by :func:`read_run_files` into ``path``, each atomically.
+
+    ``config.json`` goes first and ``checkpoint.pt`` second (the other files are rebuilt from
+    the checkpoint on resume, so a crash midway leaves a resumable folder); the names in
+    ``last`` go last (a marker that the rest is complete).
+    """
+    folder = Path(path)
+    for name in files:
+        if not name or name != Path(name).name or name.startswith("."):
+            raise RunFolderError(f"run files: expected plain file names, got {name!r}")
+    folder.mkdir(parents=True, exist_ok=True)
+    first = [n for n in (CONFIG_FILE, CHECKPOINT_FILE) if n in files]
+    tail = [n for n in last if n in files]
+    middle = sorted(set(files) - set(first) - set(tail))
+    for name in first + middle + tail:
+        atomic_write_bytes(folder / name, files[name])

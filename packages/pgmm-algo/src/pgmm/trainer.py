@@ -156,12 +156,15 @@ def train(
     stream: TextIO | None = None,
     tensorboard: bool = False,
     max_iterations: int | None = None,
+    on_iteration: Callable[[dict[str, float]], None] | None = None,
 ) -> TrainResult:
     """Run (or, with ``resume``, continue) a training run until the budget is used.
 
     ``progress`` is ``"bar"`` (a progress bar with steps, steps/s, HV, archive size and ETA),
     ``"log"`` (one line per iteration, for log files) or ``"none"``. ``max_iterations`` stops
-    early (used to test interruption; the budget still bounds the run).
+    early (used to test interruption; the budget still bounds the run). ``on_iteration`` is
+    called with each iteration's metrics row once the run folder holds that iteration (the
+    bench grid reports progress and ships checkpoints with it).
     """
     if progress not in ("bar", "log", "none"):
         raise ValueError(f"progress: expected 'bar', 'log' or 'none', got {progress!r}")
@@ -201,6 +204,7 @@ def train(
             stream=stream,
             tensorboard=tensorboard,
             max_iterations=max_iterations,
+            on_iteration=on_iteration,
         )
     finally:
         bench.close()
@@ -225,6 +229,7 @@ def _run_iterations(
     stream: TextIO,
     tensorboard: bool,
     max_iterations: int | None,
+    on_iteration: Callable[[dict[str, float]], None] | None = None,
 ) -> None:
     """Iterate while the next iteration fits in the budget, saving the run after each one."""
     writer = _tensorboard_writer(folder) if tensorboard else None
@@ -242,6 +247,8 @@ def _run_iterations(
             metrics.append(row)
             if folder is not None:
                 _save(folder, bench, algorithm, metrics)
+            if on_iteration is not None:
+                on_iteration(row)
             if writer is not None:
                 for key, value in row.items():
                     writer.add_scalar(key, value, int(row["learning_steps"]))

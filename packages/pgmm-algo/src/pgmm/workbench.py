@@ -28,7 +28,7 @@ import torch
 from gymnasium.vector import AutoresetMode
 
 from pgmm.config import PPOConfig, RunConfig
-from pgmm.envs import env_dims
+from pgmm.envs import env_dims, physics_threads
 from pgmm.evaluation import evaluate
 from pgmm.nets import StackedPolicy
 from pgmm.ppo import PPOBatch, linear_lr, make_batch, make_optimizer, ppo_update
@@ -115,6 +115,7 @@ class Workbench:
             num_envs=num_envs,
             vectorization_mode="vector_entry_point",
             autoreset_mode=AutoresetMode.SAME_STEP,
+            num_threads=physics_threads(self.run.threads, num_envs),
         )
 
     def collect(self, policy: StackedPolicy, *, where: str) -> Rollout:
