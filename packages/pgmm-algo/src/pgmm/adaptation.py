@@ -59,6 +59,7 @@ def adapt(
     ppo: PPOConfig | None = None,
     seed: int = 0,
     eval_episodes: int = 1,
+    threads: int | None = None,
 ) -> AdaptationResult:
     """Adapt a policy (or, with ``initial_state=None``, a random one) to each preference.
 
@@ -73,6 +74,8 @@ def adapt(
         [K, m] preferences, non-negative, rows summing to 1.
     iterations
         PPO iterations per preference (the paper uses 15).
+    threads
+        Physics threads of the vector envs (default: the CPUs available, up to the copies).
     """
     if iterations <= 0:
         raise ValueError(f"iterations: expected a positive number, got {iterations}")
@@ -84,6 +87,7 @@ def adapt(
         total_steps=iterations * k * ppo.steps_per_task,
         seed=seed,
         eval_episodes=eval_episodes,
+        threads=threads,
     )
     bench = Workbench(run, ppo)
     try:
@@ -117,7 +121,13 @@ def _run_settings(run: RunFolder) -> Any:
 
 
 def adapt_run(
-    run: RunFolder, preferences: Any, *, iterations: int = 15, init: str = "meta", seed: int = 0
+    run: RunFolder,
+    preferences: Any,
+    *,
+    iterations: int = 15,
+    init: str = "meta",
+    seed: int = 0,
+    threads: int | None = None,
 ) -> AdaptationResult:
     """:func:`adapt` from a run folder's meta-policy (``init='meta'``) or from scratch."""
     settings = _run_settings(run)
@@ -139,6 +149,7 @@ def adapt_run(
         ppo=settings.ppo,
         seed=seed,
         eval_episodes=settings.run.eval_episodes,
+        threads=threads,
     )
 
 

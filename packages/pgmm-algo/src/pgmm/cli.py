@@ -26,6 +26,7 @@ from pgmm.config import (
     config_to_dict,
     parse_field_text,
 )
+from pgmm.executors import GridError
 from pgmm.runs import RunFolder, RunFolderError
 from pgmm.trainer import (
     Settings,
@@ -57,6 +58,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except TrainingDivergedError as exc:
         print(f"pgmm {args.command}: training stopped: {exc}", file=sys.stderr)
+        return 1
+    except GridError as exc:
+        print(f"pgmm {args.command}: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"pgmm {args.command}: interrupted", file=sys.stderr)
@@ -115,6 +119,7 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--save", type=Path, help="write the adapted policy's weights here")
+    p.add_argument("--threads", type=int, help=_THREADS_HELP)
     p.set_defaults(handler=_cmd_adapt)
 
     p = sub.add_parser("eval", help="re-evaluate a run's archive; print the front, HV, sparsity")
@@ -143,6 +148,7 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument(
         "--adaptation", action="store_true", help="also make Fig. 5 (adaptation_<env>.png)"
     )
+    _add_grid_options(p)
     p.set_defaults(handler=_cmd_bench)
 
     p = sub.add_parser("envs", help="list the multi-objective environments")
@@ -222,18 +228,23 @@ def _cmd_train(args: argparse.Namespace) -> int:
         changed = sorted(
             "--" + key.split(".", 1)[1].replace("_", "-")
             for key in vars(args)
-            if "." in key and key != "run.total_steps"
+            if "." in key and key not in _RESUME_MAY_CHANGE
         )
         if changed or args.config is not None or args.algo is not None:
             given = changed + (["--config"] if args.config is not None else [])
             given += ["--algo"] if args.algo is not None else []
             raise CLIError(
                 f"--resume: a run continues with the settings it was created with; only "
-                f"--total-steps may change (got {', '.join(given)})"
+                f"--total-steps and --threads may change (got {', '.join(given)})"
             )
         if hasattr(args, "run.total_steps"):
             steps = parse_field_text(RunConfig, "total_steps", getattr(args, "run.total_steps"))
             settings = replace_total_steps(settings, steps)
+        if hasattr(args, "run.threads"):
+            threads = parse_field_text(RunConfig, "threads", getattr(args, "run.threads"))
+            settings = dataclasses.replace(
+                settings, run=dataclasses.replace(settings.run, threads=threads)
+            )
         out = args.resume
     else:
         settings = _settings_from_args(args)
@@ -317,8 +328,15 @@ def _cmd_adapt(args: argparse.Namespace) -> int:
     from pgmm.envs import reward_dim_of
 
     weights = _parse_weights(args.weights, reward_dim_of(settings.run.env_id))
+    if args.threads is not None and args.threads <= 0:
+        raise CLIError(f"--threads: expected a positive number, got {args.threads}")
     result = adapt_run(
-        run, weights[None, :], iterations=args.iterations, init=args.init, seed=args.seed
+        run,
+        weights[None, :],
+        iterations=args.iterations,
+        init=args.init,
+        seed=args.seed,
+        threads=args.threads,
     )
     objectives = result.objectives[0]
     print(
@@ -386,10 +404,91 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         total_steps=total,
         ppo_overrides=ppo,
     )
-    markdown = run_bench(plan, args.out, jobs=args.jobs, adaptation=args.adaptation)
+    grid = _grid_kwargs(args)
+    if args.dry_run:
+        from pgmm.bench import grid_summary
+
+        print(grid_summary(plan, args.out))
+        return 0
+    markdown = run_bench(plan, args.out, jobs=args.jobs, adaptation=args.adaptation, **grid)
     print(markdown)
     print(f"wrote {args.out / 'table.md'}, {args.out / 'table.csv'} and the figures")
     return 0
+
+
+_THREADS_HELP = (
+    "physics threads of the run's vector envs (default: the CPUs this machine has, up to the "
+    "env copies)"
+)
+
+# A resumed run may change these (neither changes its results); every other setting is fixed.
+_RESUME_MAY_CHANGE = ("run.total_steps", "run.threads")
+
+
+def _add_grid_options(p: argparse.ArgumentParser) -> None:
+    """Where the grid runs: `pgmm bench --backend local|ray` and the options that go with it."""
+    g = p.add_argument_group("where the runs train")
+    g.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: processes on this machine (--jobs); ray: one Ray task per run, on the "
+        "cluster at --address or a new local Ray instance (needs the [ray] extra)",
+    )
+    g.add_argument(
+        "--address",
+        metavar="HOST:PORT",
+        help="(ray) join the Ray cluster whose head runs there (`ray start --head`); run "
+        "`pgmm bench` on a node of that cluster (default: start a local Ray instance)",
+    )
+    g.add_argument(
+        "--threads",
+        type=int,
+        help="physics threads of each run, and the CPUs a Ray task asks for (default: local, "
+        "the machine's CPUs shared among --jobs; ray, 2)",
+    )
+    g.add_argument(
+        "--max-retries",
+        type=int,
+        default=3,
+        help="(ray) times a run whose worker or node died is retried, resuming from its last "
+        "synced checkpoint (default: 3)",
+    )
+    g.add_argument(
+        "--sync-every",
+        type=float,
+        default=30.0,
+        metavar="SECONDS",
+        help="(ray) seconds between two copies of a running run's folder sent back to the "
+        "driver; a retried run resumes from the last copy (default: 30)",
+    )
+    g.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the grid's runs and learning steps, and exit without training",
+    )
+
+
+def _grid_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    if args.backend == "ray":
+        from pgmm.ray_backend import require_ray
+
+        require_ray()
+    elif args.address is not None:
+        raise CLIError("--address: only with --backend ray")
+    if args.threads is not None and args.threads <= 0:
+        raise CLIError(f"--threads: expected a positive number, got {args.threads}")
+    if args.max_retries < 0:
+        raise CLIError(f"--max-retries: expected 0 or more, got {args.max_retries}")
+    if not args.sync_every >= 0:
+        raise CLIError(f"--sync-every: expected 0 or more seconds, got {args.sync_every}")
+    return {
+        "backend": args.backend,
+        "address": args.address,
+        "threads": args.threads,
+        "max_retries": args.max_retries,
+        "sync_seconds": args.sync_every,
+    }
 
 
 def _cmd_envs(args: argparse.Namespace) -> int:
