@@ -143,12 +143,22 @@ def run_ray(
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     out = Path(out).resolve()
-    ray.init(
-        address=address,
-        include_dashboard=False,
-        log_to_driver=False,
-        logging_level=logging.WARNING,
-    )
+    try:
+        ray.init(
+            address=address,
+            include_dashboard=False,
+            log_to_driver=False,
+            logging_level=logging.WARNING,
+        )
+    except ConnectionError as exc:
+        cause = exc.__cause__ if exc.__cause__ is not None else exc
+        reason = (str(cause).strip().splitlines() or [""])[-1]
+        raise ValueError(
+            f"--address: cannot join the Ray cluster at {address} ({reason[:300]}); run "
+            "`pgmm bench` on a node of that cluster, and if the cluster uses token "
+            "authentication, set RAY_AUTH_MODE=token and its token (RAY_AUTH_TOKEN or "
+            "~/.ray/auth_token) here too"
+        ) from None
     refs: dict[Any, GridRun] = {}
     try:
         here = ray.get_runtime_context().get_node_id()
