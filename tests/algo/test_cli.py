@@ -150,7 +150,9 @@ def test_resume_keeps_the_new_budget_and_refuses_other_changes(tmp_path, capsys)
     assert main(["train", "--resume", str(out), "--quiet"]) == 0  # nothing left to do
     assert "1024 learning steps" in capsys.readouterr().out
     assert main(["train", "--resume", str(out), "--eval-episodes", "5"]) == 2
-    assert "only --total-steps may change (got --eval-episodes)" in capsys.readouterr().err
+    assert "only --total-steps and --threads may change (got --eval-episodes)" in (
+        capsys.readouterr().err
+    )
     assert main(["train", "--resume", str(out), "--algo", "ra"]) == 2
 
 
