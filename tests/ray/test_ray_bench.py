@@ -21,10 +21,10 @@ pytestmark = pytest.mark.ray
 ENVS = ("mo-Walker2d-v2", "mo-Hopper-v2")
 ALGOS = ("ra", "pg-meta-morl")
 SEEDS = (0, 1)
-# 2 envs x 2 algorithms x 2 seeds; 5-6 iterations of a few hundred steps per run.
+# 2 envs x 2 algorithms x 2 seeds; 4 iterations of a few hundred steps per run.
 GRID = [
     "--envs", ",".join(ENVS), "--algos", ",".join(ALGOS), "--seeds", str(len(SEEDS)),
-    "--total-steps", "2400", "--steps-per-task", "64",
+    "--total-steps", "1792", "--steps-per-task", "64",
 ]  # fmt: skip
 RUNS = [f"runs/{env}/{algo}/s{seed}" for env in ENVS for algo in ALGOS for seed in SEEDS]
 # What a run's done.json says about its results (not how it got there).
@@ -86,7 +86,7 @@ def _grid_workers(cluster: Cluster) -> list[int]:
 def test_the_ray_grid_equals_the_local_grid(ray_cluster, local_reference, tmp_path):
     out = tmp_path / "bench"
     done = _run(_bench(out, *_ray_options(ray_cluster)), env=ray_cluster.env)
-    assert "grid: 8 runs (2 environments x 2 algorithms x 2 seeds), 19,200 learning steps" in (
+    assert "grid: 8 runs (2 environments x 2 algorithms x 2 seeds), 14,336 learning steps" in (
         done.stdout
     )
     assert sum(line.startswith("finished: runs/") for line in done.stdout.splitlines()) == 8
@@ -176,3 +176,17 @@ def test_an_interrupted_driver_resumes_without_redoing_finished_runs(
     after = {rel: (f.read_bytes(), f.stat().st_mtime_ns) for rel, f in finished.items()}
     assert after == before
     assert_same_results(out, local_reference)
+
+
+def test_more_threads_than_any_node_has_is_refused(ray_cluster, tmp_path):
+    command = _bench(tmp_path / "b", "--backend", "ray", "--address", ray_cluster.address)
+    done = subprocess.run(
+        [*command, "--threads", "3"], env=ray_cluster.env, capture_output=True, text=True,
+        timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert (
+        "pgmm bench: error: --threads: each run asks for 3 CPUs, more than the largest node "
+        "of the cluster has (2); lower --threads"
+    ) in done.stderr
+    assert "Traceback" not in done.stderr

@@ -128,6 +128,21 @@ def _failure_text(ray: Any, exc: BaseException) -> str:
     return f"{type(exc).__name__}: {first[0] if first else ''}"
 
 
+def _check_cpus(ray: Any, runs: Sequence[GridRun]) -> None:
+    """Refuse a request no node can meet (Ray would leave such a task pending forever)."""
+    if not runs:
+        return
+    need = max(run.threads or 1 for run in runs)
+    largest = max(
+        (float(n["Resources"].get("CPU", 0)) for n in ray.nodes() if n.get("Alive")), default=0.0
+    )
+    if need > largest:
+        raise ValueError(
+            f"--threads: each run asks for {need} CPUs, more than the largest node of the "
+            f"cluster has ({largest:g}); lower --threads"
+        )
+
+
 def run_ray(
     runs: Sequence[GridRun],
     out: Path,
@@ -161,6 +176,7 @@ def run_ray(
         ) from None
     refs: dict[Any, GridRun] = {}
     try:
+        _check_cpus(ray, runs)
         here = ray.get_runtime_context().get_node_id()
         store = (
             ray.remote(RunStore)
