@@ -4,6 +4,11 @@
 multi-objective PPO for a number of iterations, all K in one stacked network, and measures each
 copy's objective vector after every iteration. Starting from the meta-policy versus a randomly
 initialised policy (``initial_state=None``) is the paper's Fig. 5 comparison.
+
+The step size stays at the run's ``learning_rate`` for all iterations: the run's linear decay
+over a budget of 15 iterations would reach zero at the last one, which is not few-shot
+adaptation. :func:`adapt_run` uses the run's own PPO and evaluation settings (episodes per
+policy, Humanoid's contact forces).
 """
 
 from __future__ import annotations
@@ -60,6 +65,7 @@ def adapt(
     seed: int = 0,
     eval_episodes: int = 1,
     threads: int | None = None,
+    contact_forces: bool = True,
 ) -> AdaptationResult:
     """Adapt a policy (or, with ``initial_state=None``, a random one) to each preference.
 
@@ -74,12 +80,17 @@ def adapt(
         [K, m] preferences, non-negative, rows summing to 1.
     iterations
         PPO iterations per preference (the paper uses 15).
+    ppo
+        PPO settings (default: :class:`~pgmm.config.PPOConfig`); the step size is held at
+        ``ppo.learning_rate`` (no decay).
+    eval_episodes, contact_forces
+        As in :class:`~pgmm.config.RunConfig`: how F(π) is measured and what the env observes.
     threads
         Physics threads of the vector envs (default: the CPUs available, up to the copies).
     """
     if iterations <= 0:
         raise ValueError(f"iterations: expected a positive number, got {iterations}")
-    ppo = PPOConfig() if ppo is None else ppo
+    ppo = dataclasses.replace(PPOConfig() if ppo is None else ppo, lr_decay=False)
     prefs = _check_preferences(preferences, env_dims(env_id).reward_dim)
     k = prefs.shape[0]
     run = RunConfig(
@@ -88,6 +99,7 @@ def adapt(
         seed=seed,
         eval_episodes=eval_episodes,
         threads=threads,
+        contact_forces=contact_forces,
     )
     bench = Workbench(run, ppo)
     try:
@@ -150,6 +162,7 @@ def adapt_run(
         seed=seed,
         eval_episodes=settings.run.eval_episodes,
         threads=threads,
+        contact_forces=settings.run.contact_forces,
     )
 
 
