@@ -126,6 +126,7 @@ def test_a_killed_worker_is_retried_and_its_run_resumes(ray_cluster, local_refer
     assert proc.returncode == 0, output
     summary = json.loads((out / victim / "done.json").read_text())
     assert summary["resumed_from_steps"] > 0  # the retry resumed, it did not start over
+    assert f"retry: {victim} (attempt 2," in output
     assert_same_results(out, local_reference)
 
 

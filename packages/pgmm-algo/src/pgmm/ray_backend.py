@@ -192,9 +192,16 @@ def run_ray(
                 num_cpus=run.threads or 1, max_retries=max_retries, name=f"pgmm {run.name}"
             ).remote(run.record, run.rel, store, sync_seconds)
             refs[ref] = run
+        attempts: dict[str, int] = {}
         while refs:
             ready, _ = ray.wait(list(refs), num_returns=len(refs), timeout=poll_seconds)
             for rel, status in ray.get(store.status.remote()).items():
+                if status["attempts"] > attempts.get(rel, 1):
+                    progress.note(
+                        f"retry: {rel} (attempt {status['attempts']}, on {status['host']}; "
+                        "its worker died), resuming from its last synced checkpoint"
+                    )
+                attempts[rel] = status["attempts"]
                 if status["steps"] is None:
                     progress.started(rel)
                 else:
