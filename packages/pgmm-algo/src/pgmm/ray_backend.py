@@ -160,7 +160,8 @@ def run_ray(
     out = Path(out).resolve()
     try:
         ray.init(
-            address=address,
+            # "local": a new instance of our own, even where another Ray runs on this machine.
+            address=address or "local",
             include_dashboard=False,
             log_to_driver=False,
             logging_level=logging.WARNING,
