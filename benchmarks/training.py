@@ -28,7 +28,7 @@ import gymnasium
 import numpy as np
 
 from pgmm.config import PPOConfig, RunConfig
-from pgmm.envs import env_dims, physics_threads
+from pgmm.envs import physics_threads
 from pgmm.trainer import Settings, algorithm_spec, train
 
 
@@ -56,18 +56,16 @@ def physics_steps_per_second(
 
 def measure(args: argparse.Namespace, threads: int | None) -> dict[str, float]:
     """One training run and one physics measurement with ``threads`` physics threads."""
-    ppo = PPOConfig()
-    algo_config = algorithm_spec(args.algo).config_class()
     settings = Settings(
         algo=args.algo,
         run=RunConfig(env_id=args.env, total_steps=int(args.total_steps), seed=0, threads=threads),
-        ppo=ppo,
-        algorithm=algo_config,
-    )
+        ppo=PPOConfig(),
+        algorithm=algorithm_spec(args.algo).config_class(),
+    ).resolved()  # n and the env copies as the run uses them
     result = train(settings, None, progress="none")
     last = result.metrics[-1]
-    tasks = getattr(algo_config, "num_tasks", 6)
-    copies = tasks * ppo.with_env_copies_for(env_dims(args.env).max_episode_steps).num_envs
+    tasks = getattr(settings.algorithm, "num_tasks", None) or 6
+    copies = tasks * settings.ppo.num_envs
     return {
         "learning_steps": result.learning_steps,
         "eval_steps": result.eval_steps,
