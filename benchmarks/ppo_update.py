@@ -16,13 +16,24 @@ observations, stacked vs. a loop of K ``nn.Sequential`` models, and the collecto
 overhead on the pure-numpy toy env. Times are the best of a few repeats (CPU time of this
 process, torch with one thread), since the machine is shared.
 
-    python benchmarks/ppo_update.py [--quick]
+First, the updates of one PG-Meta-MORL iteration with the default config (adaptation: K = 6
+copies, 10 epochs; Algorithm 3: K = 24, one epoch; meta-update: K = 1 on the 6 x 2048 adapted
+samples, 10 epochs), each in a fresh process, best CPU time (all the process's threads) of a
+few repeats, with one torch thread; with ``--before DIR`` (a checkout of an older commit, e.g.
+``git worktree add /tmp/before 4e3b321``) the same measurement of that checkout's sources,
+alternately, with numpy's default BLAS threads and with one.
+
+    python benchmarks/ppo_update.py [--quick] [--before DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import math
+import os
+import subprocess
 import sys
 import time
 from functools import partial
@@ -231,11 +242,99 @@ def bench_collect(k: int, e: int, repeats: int, steps: int = 256) -> tuple[float
     return collect / steps, best_of(env_only, repeats) / steps
 
 
+# (name, K, samples per policy, epochs) of the stacked updates in one PG-Meta-MORL iteration
+ITERATION_UPDATES = (
+    ("adaptation (Eq. 1)", 6, S, CONFIG.update_epochs),
+    ("Algorithm 3", 24, S, 1),
+    ("meta-update (Eq. 2)", 1, 6 * S, CONFIG.update_epochs),
+)
+
+
+def iteration_updates(repeats: int) -> list[float]:
+    """Best CPU seconds (all of this process's threads) of each update of ITERATION_UPDATES."""
+    generator = torch.Generator().manual_seed(0)
+    best = []
+    for _, k, samples, epochs in ITERATION_UPDATES:
+        config = dataclasses.replace(CONFIG, update_epochs=epochs)
+        batch = PPOBatch(
+            obs=torch.randn(k, samples, OBS, dtype=torch.float64, generator=generator),
+            actions=torch.randn(k, samples, ACT, generator=generator),
+            log_prob=torch.randn(k, samples, generator=generator) - 8.0,
+            advantages=torch.randn(k, samples, generator=generator),
+            returns=torch.randn(k, samples, M, generator=generator),
+        )
+        policy = StackedPolicy(k, OBS, ACT, M, generator=generator)
+        optimizer = make_optimizer(policy, config)
+        run = partial(ppo_update, policy, optimizer, batch, config=config, learning_rate=3e-4)
+        run()  # warm-up (and Adam's state)
+        times = []
+        for _ in range(repeats):
+            start = time.process_time()
+            run()
+            times.append(time.process_time() - start)
+        best.append(min(times))
+    return best
+
+
+def iteration_updates_of(tree: Path, repeats: int, blas_threads: int | None = None) -> list[float]:
+    """:func:`iteration_updates` in a fresh process running the sources of checkout ``tree``
+    (with numpy's BLAS limited to ``blas_threads`` threads if given)."""
+    env = dict(os.environ)
+    if blas_threads is not None:
+        env["OPENBLAS_NUM_THREADS"] = str(blas_threads)
+    packages = ("mo-metrics", "mo-mujoco-envs", "pgmm-algo")
+    env["PYTHONPATH"] = os.pathsep.join(str(tree / "packages" / p / "src") for p in packages)
+    command = [sys.executable, str(Path(__file__).resolve()), "--iteration-child", str(repeats)]
+    done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def print_iteration_updates(before: Path | None, repeats: int, rounds: int) -> None:
+    trees: list[tuple[str, Path, int | None]] = [("now", Path(__file__).resolve().parents[1], None)]
+    if before:
+        # before with numpy's default BLAS threads, and with one (as the update now runs)
+        trees += [("before", before, None), ("before 1blas", before, 1)]
+    best: dict[str, list[float]] = {}
+    for _ in range(rounds):  # alternately, so that all see the same machine load
+        for name, tree, blas in trees:
+            times = iteration_updates_of(tree, repeats, blas)
+            best[name] = [min(a, b) for a, b in zip(best.get(name, times), times, strict=True)]
+    print(
+        f"Stacked PPO updates of one PG-Meta-MORL iteration (default config, obs {OBS}, act {ACT}, "
+        f"m {M}); torch {torch.__version__}, 1 thread; CPU ms of the process (all threads), "
+        f"best of {rounds} x {repeats}"
+    )
+    columns = "".join(f" {name + ' ms':>15}" for name, _, _ in trees)
+    ratios = f" {'now/before':>11} {'now/1blas':>10}" if before else ""
+    print(f"{'update':<22} {'K':>3} {'samples':>8} {'epochs':>6}{columns}{ratios}")
+    rows = [*ITERATION_UPDATES, ("iteration total", None, None, None)]
+    for i, (label, k, samples, epochs) in enumerate(rows):
+        values = {name: (sum(t) if k is None else t[i]) for name, t in best.items()}
+        cells = "".join(f" {values[name] * 1e3:>15.0f}" for name, _, _ in trees)
+        ratio = ""
+        if before:
+            ratio = f" {values['now'] / values['before']:>11.2f}"
+            ratio += f" {values['now'] / values['before 1blas']:>10.2f}"
+        print(f"{label:<22} {k or '':>3} {samples or '':>8} {epochs or '':>6}{cells}{ratio}")
+    print()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="K = 1 and 6 only, one repeat")
+    parser.add_argument("--before", type=Path, help="an older checkout, measured alongside")
+    parser.add_argument(
+        "--iteration-only", action="store_true", help="only the PG-Meta-MORL iteration table"
+    )
+    parser.add_argument("--iteration-child", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.iteration_child is not None:
+        print(json.dumps(iteration_updates(args.iteration_child)))
+        return
+    print_iteration_updates(args.before, 1 if args.quick else 3, 1 if args.quick else 3)
+    if args.iteration_only:
+        return
     repeats = 1 if args.quick else 3
     ks = (1, 6) if args.quick else (1, 6, 20)
     generator = torch.Generator().manual_seed(0)

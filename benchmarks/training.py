@@ -1,41 +1,63 @@
-"""End-to-end training speed of PG-Meta-MORL, split by phase, beside the raw physics speed.
+"""End-to-end training speed, split by phase, as ratios to the raw physics of the same copies.
 
 Usage::
 
-    python benchmarks/training.py [--env mo-HalfCheetah-v2] [--total-steps 200000] [--algo pg-meta-morl]
-    python benchmarks/training.py --env mo-Humanoid-v2 --threads 1 2 [--repeats 2]
+    python benchmarks/training.py [--env mo-HalfCheetah-v2 | --env all] [--total-steps 200000]
+        [--algo pg-meta-morl] [--before /tmp/before] [--repeats 1] [--threads 1 2]
 
-Prints one table: learning env-steps per second of the whole run (wall time of the iterations,
-including evaluation and task selection, excluding start-up), the seconds spent in rollouts,
-PPO updates, evaluation and task selection, and for reference the raw physics throughput of the
-same environment (open-loop batched stepping of as many copies as the run's task rollouts use,
-no policy, in the same process). Target (issue 4): at least 6,500 learning steps/s on
-mo-HalfCheetah-v2, 10x morl-baselines' PGMORL (651 steps/s on this machine).
+Each run trains with the default config in a fresh process (this file with ``--child``), and
+the same process times the raw physics just before and just after it (the faster counts):
+open-loop batched stepping of as many copies as the run's task rollouts use (n tasks x env
+copies), no policy. Printed per
+environment: learning env steps per second of the whole run (wall time of the iterations,
+including evaluation and task selection, excluding start-up) and during the rollouts, both as
+a fraction of that physics speed; evaluation steps per second as a fraction of the rollouts';
+and the seconds per iteration of each phase. ``--before DIR`` runs the same with the sources
+of another checkout (e.g. ``git worktree add /tmp/before <commit>``) in the same invocation,
+run for run alternately, so that both are measured under the same machine load.
+``--threads 1 2`` does the same for physics thread counts (``RunConfig.threads``, ``--threads``
+of ``pgmm train``): one row per count, run for run alternately, and a speed-up line per
+environment (each count's steps/s over the first count's, end to end, in the rollouts and in
+raw physics).
 
-``--threads 1 2`` runs the same training once per physics thread count (``RunConfig.threads``,
-``--threads`` of ``pgmm train``), one column each, and prints the speed-up of each over the
-first. With ``--repeats R`` the thread counts take turns R times and each keeps its fastest
-round, so a busy machine hurts every column alike. Same seed, same run: the columns also check
-that the archive does not depend on the thread count.
+Targets (issue 10, HalfCheetah, default config): end to end >= 0.25x physics, rollouts >= 0.7x
+physics, evaluation >= 1.0x the rollouts' steps/s.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
-import gymnasium
-import numpy as np
-
-from pgmm.config import PPOConfig, RunConfig
-from pgmm.envs import physics_threads
-from pgmm.trainer import Settings, algorithm_spec, train
+HERE = Path(__file__).resolve().parents[1]
+PACKAGES = ("mo-metrics", "mo-mujoco-envs", "pgmm-algo")
+ENVS = (
+    "mo-HalfCheetah-v2",
+    "mo-Hopper-v2",
+    "mo-Hopper-v3",
+    "mo-Swimmer-v2",
+    "mo-Walker2d-v2",
+    "mo-Ant-v2",
+    "mo-Humanoid-v2",
+)
 
 
 def physics_steps_per_second(
     env_id: str, num_envs: int, steps: int = 2000, *, threads: int | None = None
 ) -> float:
     """Batched vector env stepped with random actions: the ceiling for learning throughput."""
+    import gymnasium
+    import numpy as np
+
+    import mo_mujoco_envs  # noqa: F401
+    from pgmm.envs import physics_threads
+
     envs = gymnasium.make_vec(
         env_id,
         num_envs=num_envs,
@@ -46,112 +68,148 @@ def physics_steps_per_second(
     rng = np.random.default_rng(0)
     low, high = envs.single_action_space.low, envs.single_action_space.high
     actions = rng.uniform(low, high, size=(steps, num_envs, len(low))).astype(np.float32)
-    start = time.perf_counter()
-    for t in range(steps):
-        envs.step(actions[t])
-    elapsed = time.perf_counter() - start
+    best = float("inf")
+    for _ in range(3):  # best of three: the machine is shared
+        start = time.perf_counter()
+        for t in range(steps // 3):
+            envs.step(actions[t])
+        best = min(best, time.perf_counter() - start)
     envs.close()
-    return steps * num_envs / elapsed
+    return (steps // 3) * num_envs / best
 
 
-def measure(args: argparse.Namespace, threads: int | None) -> dict[str, float]:
-    """One training run and one physics measurement with ``threads`` physics threads."""
+def child(env_id: str, algo: str, total_steps: int, threads: int | None) -> dict[str, float]:
+    """One training run and its physics reference, in this process."""
+    from pgmm.config import PPOConfig, RunConfig
+    from pgmm.envs import env_dims
+    from pgmm.trainer import Settings, algorithm_spec, train
+
+    ppo = PPOConfig()
+    algo_config = algorithm_spec(algo).config_class()
     settings = Settings(
-        algo=args.algo,
-        run=RunConfig(env_id=args.env, total_steps=int(args.total_steps), seed=0, threads=threads),
-        ppo=PPOConfig(),
-        algorithm=algorithm_spec(args.algo).config_class(),
-    ).resolved()  # n and the env copies as the run uses them
+        algo=algo,
+        run=RunConfig(env_id=env_id, total_steps=total_steps, seed=0, threads=threads),
+        ppo=ppo,
+        algorithm=algo_config,
+    )
+    dims = env_dims(env_id)
+    if hasattr(algo_config, "resolved"):  # None fields take their per-environment values
+        algo_config = algo_config.resolved(dims.reward_dim)
+    tasks = getattr(algo_config, "num_tasks", None) or 6
+    copies = tasks * ppo.with_env_copies_for(dims.max_episode_steps).num_envs
+    physics_before = physics_steps_per_second(env_id, copies, threads=threads)
     result = train(settings, None, progress="none")
     last = result.metrics[-1]
-    tasks = getattr(settings.algorithm, "num_tasks", None) or 6
-    copies = tasks * settings.ppo.num_envs
     return {
         "learning_steps": result.learning_steps,
         "eval_steps": result.eval_steps,
-        "iterations": last["iteration"],
+        "iterations": int(last["iteration"]),
         "wall": last["wall_seconds"],
         "rollout": last["rollout_seconds"],
         "update": last["update_seconds"],
         "evaluation": last["eval_seconds"],
-        "selection": last["selection_seconds"],
+        "selection": last.get("selection_seconds", 0.0),
         "copies": copies,
-        "threads": physics_threads(threads, copies),
-        "physics": physics_steps_per_second(args.env, copies, threads=threads),
-        "hypervolume": float(result.archive.hypervolume()),
+        # the faster of just before and just after the run: the machine may be shared
+        "physics": max(physics_before, physics_steps_per_second(env_id, copies, threads=threads)),
+    }
+
+
+def run_child(
+    tree: Path, env_id: str, algo: str, total_steps: int, threads: int | None = None
+) -> dict[str, float]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(str(tree / "packages" / p / "src") for p in PACKAGES)
+    env.setdefault("MUJOCO_GL", "egl")
+    command = [sys.executable, str(Path(__file__).resolve()), "--child", "--env", env_id]
+    command += ["--algo", algo, "--total-steps", str(total_steps)]
+    if threads is not None:
+        command += ["--threads", str(threads)]
+    done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def ratios(r: dict[str, float]) -> dict[str, float]:
+    learning, wall = r["learning_steps"], r["wall"]
+    rollout_rate = learning / r["rollout"]
+    eval_rate = r["eval_steps"] / r["evaluation"] if r["evaluation"] > 0 else float("nan")
+    per_iteration = r["iterations"]
+    return {
+        "e2e": learning / wall,
+        "e2e_x": learning / wall / r["physics"],
+        "rollout_x": rollout_rate / r["physics"],
+        "eval_x": eval_rate / rollout_rate,
+        "update_it": r["update"] / per_iteration,
+        "rollout_it": r["rollout"] / per_iteration,
+        "eval_it": r["evaluation"] / per_iteration,
+        "rollout_rate": rollout_rate,
+        "physics": r["physics"],
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="mo-HalfCheetah-v2")
+    parser.add_argument("--env", default="mo-HalfCheetah-v2", help="an env id or 'all'")
     parser.add_argument("--algo", default="pg-meta-morl")
     parser.add_argument("--total-steps", type=float, default=200_000)
+    parser.add_argument("--before", type=Path, help="another checkout, measured alongside")
+    parser.add_argument("--repeats", type=int, default=1, help="runs per tree (median shown)")
     parser.add_argument(
-        "--threads",
-        type=int,
-        nargs="+",
-        help="physics thread counts to compare side by side (default: the run's default)",
+        "--threads", type=int, nargs="+", help="physics thread counts, one row each"
     )
-    parser.add_argument("--repeats", type=int, default=1, help="rounds over the thread counts")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    steps = int(args.total_steps)
+    if args.child:
+        threads = args.threads[0] if args.threads else None
+        print(json.dumps(child(args.env, args.algo, steps, threads)))
+        return
 
+    envs = ENVS if args.env == "all" else tuple(args.env.split(","))
+    trees = [("now", HERE)] + ([("before", args.before)] if args.before else [])
     counts: list[int | None] = list(args.threads) if args.threads else [None]
-    best: dict[int | None, dict[str, float]] = {}
-    for _ in range(args.repeats):
-        for threads in counts:
-            m = measure(args, threads)
-            m["end_to_end"] = m["learning_steps"] / m["wall"]
-            if threads not in best or m["end_to_end"] > best[threads]["end_to_end"]:
-                best[threads] = m
-    cols = [best[t] for t in counts]
-
-    def row(name: str, fmt: str, key: str) -> tuple[str, list[str]]:
-        return name, [format(c[key], fmt) for c in cols]
-
-    rows = [
-        row("physics threads", "d", "threads"),
-        row("learning env steps", ",", "learning_steps"),
-        row("evaluation env steps (not in the budget)", ",", "eval_steps"),
-        row("iterations", ".0f", "iterations"),
-        row("wall time of the iterations [s]", ".1f", "wall"),
-        row("  rollouts [s]", ".1f", "rollout"),
-        row("  PPO updates [s]", ".1f", "update"),
-        row("  evaluation [s]", ".1f", "evaluation"),
-        row("  task selection [s]", ".2f", "selection"),
-        row("learning steps/s, end to end", ",.0f", "end_to_end"),
-        (
-            "learning steps/s during rollouts",
-            [f"{c['learning_steps'] / c['rollout']:,.0f}" for c in cols],
-        ),
-        (
-            f"raw physics steps/s ({cols[0]['copies']} copies, no policy)",
-            [f"{c['physics']:,.0f}" for c in cols],
-        ),
-        ("final hypervolume", [f"{c['hypervolume']:.6g}" for c in cols]),
-        (
-            "target: end to end >= 6,500 steps/s",
-            ["met" if c["end_to_end"] >= 6500 else "MISSED" for c in cols],
-        ),
-    ]
-    if len(cols) > 1:
-        base = cols[0]
-        for name, key in (
-            ("speed-up, end to end", "end_to_end"),
-            ("speed-up, rollouts", "rollout"),
-            ("speed-up, raw physics", "physics"),
-        ):
-            if key == "rollout":  # seconds: smaller is faster
-                rows.append((name, [f"{base[key] / c[key]:.2f}x" for c in cols]))
-            else:
-                rows.append((name, [f"{c[key] / base[key]:.2f}x" for c in cols]))
-    width = max(len(name) for name, _ in rows)
+    rows = [(name, tree, t) for name, tree in trees for t in counts]
     print(
-        f"{args.algo} on {args.env}, {int(args.total_steps):,} step budget, PPOConfig defaults"
-        + (f", best of {args.repeats} rounds" if args.repeats > 1 else "")
+        f"{args.algo}, {steps:,}-step budget, default config, {args.repeats} run(s) per row "
+        f"(median); physics = raw batched vector-env steps/s of the same copies, no policy"
     )
-    for name, values in rows:
-        print(f"{name.ljust(width)}  " + "  ".join(f"{v:>12}" for v in values))
+    header = (
+        f"{'environment':<18} {'tree':<7} {'threads':>7} {'e2e steps/s':>11} {'e2e/phys':>8} "
+        f"{'rollout/phys':>12} {'eval/rollout':>12} {'rollout s/it':>12} "
+        f"{'update s/it':>11} {'eval s/it':>9} {'physics':>8}"
+    )
+    print(header)
+    for env_id in envs:
+        runs: dict[tuple[str, int | None], list[dict[str, float]]] = {
+            (name, t): [] for name, _, t in rows
+        }
+        for _ in range(args.repeats):
+            for name, tree, t in rows:  # alternately, so all see the same machine load
+                runs[name, t].append(ratios(run_child(tree, env_id, args.algo, steps, t)))
+        medians = {}
+        for name, _, t in rows:
+            med = {
+                key: statistics.median(r[key] for r in runs[name, t]) for key in runs[name, t][0]
+            }
+            medians[name, t] = med
+            shown = "auto" if t is None else str(t)
+            print(
+                f"{env_id:<18} {name:<7} {shown:>7} {med['e2e']:>11,.0f} {med['e2e_x']:>8.2f} "
+                f"{med['rollout_x']:>12.2f} {med['eval_x']:>12.2f} {med['rollout_it']:>12.2f} "
+                f"{med['update_it']:>11.2f} {med['eval_it']:>9.2f} {med['physics']:>8,.0f}",
+                flush=True,
+            )
+        if len(counts) > 1:
+            base = medians["now", counts[0]]
+            for t in counts[1:]:
+                m = medians["now", t]
+                print(
+                    f"{env_id:<18} speed-up of {t} threads over {counts[0]}: end to end "
+                    f"{m['e2e'] / base['e2e']:.2f}x, rollouts "
+                    f"{m['rollout_rate'] / base['rollout_rate']:.2f}x, raw physics "
+                    f"{m['physics'] / base['physics']:.2f}x",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

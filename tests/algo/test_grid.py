@@ -126,7 +126,7 @@ def test_the_progress_line_counts_runs_and_steps(tmp_path):
 def test_run_files_round_trip_in_a_resumable_order(tmp_path):
     settings = Settings("ra", RunConfig(env_id="mo-ToyPointMass-v0", total_steps=384),
                         PPOConfig(**TINY_PPO), RAConfig(num_tasks=3))  # fmt: skip
-    train(settings, tmp_path / "a", progress="none")
+    train(settings, tmp_path / "a", progress="none", tensorboard=False)
     files = read_run_files(tmp_path / "a")
     assert set(files) == {"config.json", "metrics.csv", "archive.json", "policies.pt",
                           "checkpoint.pt"}  # fmt: skip
@@ -137,8 +137,11 @@ def test_run_files_round_trip_in_a_resumable_order(tmp_path):
     assert [p.name for p in written][:2] == ["config.json", "checkpoint.pt"]
     assert written[-1].name == "done.json"
     assert read_run_files(tmp_path / "nothing") == {}
-    with pytest.raises(ValueError, match="plain file names"):
-        write_run_files(tmp_path / "c", {"../x": b""})
+    write_run_files(tmp_path / "d", {"tensorboard/events.1": b"x", "config.json": b"{}"})
+    assert read_run_files(tmp_path / "d") == {"config.json": b"{}", "tensorboard/events.1": b"x"}
+    for bad in ("../x", "/etc/x", "a/../../x", ".hidden", ""):
+        with pytest.raises(ValueError, match="expected relative paths inside the run folder"):
+            write_run_files(tmp_path / "c", {bad: b""})
 
 
 def test_physics_threads_reach_the_vector_env_and_do_not_change_the_run():

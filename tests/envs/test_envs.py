@@ -16,10 +16,6 @@ from gymnasium.utils.env_checker import check_env
 
 import mo_mujoco_envs
 
-# gymnasium reads mo-Hopper-v3 as mo-Hopper-v2's successor; the package silences that message,
-# but pytest's "error" filter takes precedence over the package's filter.
-pytestmark = pytest.mark.filterwarnings("ignore:.*mo-Hopper-v2 is out of date:DeprecationWarning")
-
 # id: (obs dim, action dim, objectives, max episode steps), as in the paper's Section V.A
 TABLE = {
     "mo-HalfCheetah-v2": (17, 6, 2, 500),
@@ -69,20 +65,26 @@ def test_ids_are_registered_with_their_time_limits():
 
 def test_make_without_import_and_no_warning_for_hopper_v2():
     code = (
+        "import warnings\n"
         "import gymnasium\n"
+        "filters = list(warnings.filters)\n"
         "env = gymnasium.make('mo_mujoco_envs:mo-Hopper-v2')\n"
-        "env3 = gymnasium.make('mo_mujoco_envs:mo-Hopper-v3')\n"
-        "print(env.unwrapped.reward_dim, env3.unwrapped.reward_dim)\n"
+        "assert warnings.filters == filters, 'the import changed the warning filters'\n"
+        "env3 = gymnasium.make('mo-Hopper-v3')\n"
+        "envs = gymnasium.make_vec('mo-Hopper-v2', num_envs=2)\n"
+        "print(env.unwrapped.reward_dim, env3.unwrapped.reward_dim, envs.reward_dim)\n"
+        "print(gymnasium.spec('mo-Hopper-v3').id, gymnasium.spec('mo-Hopper-v2').version)\n"
     )
     result = subprocess.run(
-        [sys.executable, "-W", "default", "-c", code],
+        [sys.executable, "-W", "error", "-c", code],
         capture_output=True,
         text=True,
-        check=True,
+        check=False,
         timeout=120,
         cwd=os.path.dirname(__file__),
     )
-    assert result.stdout.split() == ["2", "3"]
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["2", "3", "2", "mo-Hopper-v3", "2"]
     assert result.stderr == ""
 
 
@@ -195,7 +197,9 @@ def test_reset_noise_scale_argument():
     deviation = np.abs(noisy.data.qpos - noisy.model.qpos0)
     assert 0 < deviation.max() <= 0.1
     for bad in (-0.1, float("nan"), float("inf")):
-        with pytest.raises(ValueError, match="reset_noise_scale must be a finite number >= 0"):
+        with pytest.raises(
+            ValueError, match="reset_noise_scale: expected a finite number >= 0, got"
+        ):
             gymnasium.make("mo-Hopper-v3", reset_noise_scale=bad)
 
 
@@ -220,11 +224,11 @@ def test_bad_actions_raise_and_leave_the_state_alone():
     env.reset(seed=0)
     data = env.unwrapped.data
     qpos = data.qpos.copy()
-    with pytest.raises(ValueError, match=r"action must have shape \(6,\), got \(5,\)"):
+    with pytest.raises(ValueError, match=r"action: expected shape \(6,\), got \(5,\)"):
         env.step(np.zeros(5))
-    with pytest.raises(ValueError, match="action must not contain NaN"):
+    with pytest.raises(ValueError, match="action: expected no NaN, got"):
         env.step([0, 0, np.nan, 0, 0, 0])
-    with pytest.raises(ValueError, match="action must be finite"):
+    with pytest.raises(ValueError, match="action: expected finite values, got"):
         gymnasium.make("mo-Humanoid-v2").unwrapped.step(np.full(17, np.inf))
     np.testing.assert_array_equal(data.qpos, qpos)
     np.testing.assert_array_equal(data.ctrl, 0.0)
@@ -241,6 +245,54 @@ def test_humanoid_actions_are_not_clipped_but_penalised_as_given():
     assert reward[1] == 3.0 - 4.0 * 17 + 3.0
 
 
+def test_clip_actions_is_public_on_every_env():
+    for env_id in ENV_IDS:
+        env = gymnasium.make(env_id).unwrapped
+        assert env.clip_actions is type(env).clip_actions is (env_id != "mo-Humanoid-v2")
+        envs = gymnasium.make_vec(env_id, num_envs=1)
+        assert envs.clip_actions is env.clip_actions
+        envs.close()
+
+
+def test_humanoid_contact_forces_option():
+    # PGMORL's MuJoCo 2.0 left cfrc_ext (the last 84 entries) at zero; contact_forces=False
+    # gives those zeros and changes nothing else: same dynamics, same other entries.
+    real = gymnasium.make("mo-Humanoid-v2")
+    zeroed = gymnasium.make("mo-Humanoid-v2", contact_forces=False)
+    assert real.unwrapped.contact_forces is True
+    assert zeroed.unwrapped.contact_forces is False
+    assert zeroed.observation_space == real.observation_space
+    assert zeroed.observation_space.shape == (376,)
+    obs_real, _ = real.reset(seed=0)
+    obs_zeroed, _ = zeroed.reset(seed=0)
+    rng = np.random.default_rng(0)
+    contacts = 0
+    for _ in range(25):
+        for obs_r, obs_z in ((obs_real, obs_zeroed),):
+            assert obs_z.shape == (376,)
+            assert (obs_z[-84:] == 0.0).all()
+            assert obs_z[:-84].tobytes() == obs_r[:-84].tobytes()
+            contacts += bool(np.abs(obs_r[-84:]).sum() > 0)
+        action = rng.uniform(-0.4, 0.4, size=17)
+        obs_real, reward_real, *_ = real.step(action)
+        obs_zeroed, reward_zeroed, *_ = zeroed.step(action)
+        assert reward_zeroed.tobytes() == reward_real.tobytes()
+    assert contacts > 0  # the feet touch the floor: the real observation has contact forces
+    assert real.unwrapped.data.qpos.tobytes() == zeroed.unwrapped.data.qpos.tobytes()
+    clone = pickle.loads(pickle.dumps(zeroed.unwrapped))
+    assert clone.contact_forces is False
+
+
+def test_contact_forces_argument_errors():
+    with pytest.raises(ValueError, match="contact_forces: expected a bool, got 'no'"):
+        gymnasium.make("mo-Humanoid-v2", contact_forces="no")
+    with pytest.raises(ValueError, match="contact_forces: expected a bool, got 0"):
+        gymnasium.make_vec("mo-Humanoid-v2", num_envs=2, contact_forces=0)
+    for make in (gymnasium.make, lambda env_id, **kw: gymnasium.make_vec(env_id, 2, **kw)):
+        with pytest.raises(TypeError, match="unexpected keyword argument 'contact_forces'"):
+            make("mo-Hopper-v3", contact_forces=False)
+
+
 def test_time_limit_truncates():
     env = gymnasium.make("mo-HalfCheetah-v2")
     env.reset(seed=0)
@@ -251,7 +303,9 @@ def test_time_limit_truncates():
 
 
 def test_invalid_render_mode():
-    with pytest.raises(ValueError, match="render_mode must be one of"):
+    with pytest.raises(
+        ValueError, match=r"render_mode: expected one of \[.*\] or None, got 'video'"
+    ):
         mo_mujoco_envs.MOHopperEnv(render_mode="video")
 
 
@@ -270,6 +324,19 @@ def test_rgb_array_rendering_headless(monkeypatch):
     assert frame.dtype == np.uint8
     assert frame.std() > 0
     assert not np.array_equal(frame, moved)
+
+
+@pytest.mark.parametrize("env_id", mo_mujoco_envs.ENV_IDS)
+def test_rendering_follows_the_robot_with_its_track_camera(env_id):
+    env = gymnasium.make(env_id, render_mode="rgb_array", width=32, height=24)
+    model = env.unwrapped.model
+    track = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "track")
+    assert track >= 0
+    assert env.unwrapped.mujoco_renderer.camera_id == track
+    env.close()
+    fixed = gymnasium.make(env_id, render_mode="rgb_array", camera_id=-1)  # explicit wins
+    assert fixed.unwrapped.mujoco_renderer.camera_id == -1
+    fixed.close()
 
 
 def test_stale_xpos_is_why_ant_reads_qpos():

@@ -10,18 +10,16 @@ from gymnasium.vector import AutoresetMode
 import mo_mujoco_envs
 from mo_mujoco_envs import MOHopperV3Env, MOMujocoVectorEnv
 
-pytestmark = pytest.mark.filterwarnings("ignore:.*mo-Hopper-v2 is out of date:DeprecationWarning")
-
 MODES = [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP]
 
 
-def reference(env_id, n, seed, actions, mode, max_episode_steps):
+def reference(env_id, n, seed, actions, mode, max_episode_steps, **kwargs):
     """N single envs from gymnasium.make, seeded seed + i, autoreset by hand as gymnasium does.
 
     Yields, per step, a list of (obs, reward, terminated, truncated, info, final_obs) per env,
     where info is None for a NEXT_STEP reset and final_obs is None unless SAME_STEP reset.
     """
-    envs = [gymnasium.make(env_id, max_episode_steps=max_episode_steps) for _ in range(n)]
+    envs = [gymnasium.make(env_id, max_episode_steps=max_episode_steps, **kwargs) for _ in range(n)]
     first = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
     steps, done = [], [False] * n
     for action in actions:
@@ -42,14 +40,14 @@ def reference(env_id, n, seed, actions, mode, max_episode_steps):
     return first, steps
 
 
-def assert_matches_single_envs(env_id, mode, n, steps, max_episode_steps, seed=11):
+def assert_matches_single_envs(env_id, mode, n, steps, max_episode_steps, seed=11, **kwargs):
     envs = gymnasium.make_vec(
-        env_id, num_envs=n, autoreset_mode=mode, max_episode_steps=max_episode_steps
+        env_id, num_envs=n, autoreset_mode=mode, max_episode_steps=max_episode_steps, **kwargs
     )
     space = envs.single_action_space
     rng = np.random.default_rng(seed)
     actions = rng.uniform(space.low, space.high, size=(steps, n, *space.shape))
-    first, expected = reference(env_id, n, seed, actions, mode, max_episode_steps)
+    first, expected = reference(env_id, n, seed, actions, mode, max_episode_steps, **kwargs)
     obs, _ = envs.reset(seed=seed)
     np.testing.assert_array_equal(obs, first)
     ends = {"terminated": 0, "truncated": 0}
@@ -89,6 +87,37 @@ def test_matches_single_envs_across_terminations(env_id, steps, mode):
     ends = assert_matches_single_envs(env_id, mode, 2, steps=steps, max_episode_steps=None)
     assert ends["terminated"] >= 2
     assert ends["truncated"] == 0
+
+
+@pytest.mark.parametrize("contact_forces", [True, False])
+def test_humanoid_contact_forces_option_matches_single_envs(contact_forces):
+    ends = assert_matches_single_envs(
+        "mo-Humanoid-v2",
+        AutoresetMode.NEXT_STEP,
+        2,
+        steps=40,
+        max_episode_steps=None,
+        contact_forces=contact_forces,
+    )
+    assert ends["terminated"] >= 2  # the humanoid fell: its feet and body touched the floor
+    envs = gymnasium.make_vec("mo-Humanoid-v2", num_envs=2, contact_forces=contact_forces)
+    assert envs.env_options == {"contact_forces": contact_forces}
+    obs, _ = envs.reset(seed=0)
+    for _ in range(10):
+        obs, *_ = envs.step(np.zeros((2, 17)))
+    assert bool((obs[:, -84:] != 0).any()) is contact_forces
+
+
+def test_clip_actions_attribute_and_behaviour():
+    for env_class, clips in ((MOHopperV3Env, True), (mo_mujoco_envs.MOHumanoidEnv, False)):
+        envs = MOMujocoVectorEnv(env_class, 2)
+        assert envs.clip_actions is clips is env_class.clip_actions
+        envs.reset(seed=0)
+        big = 10.0 * np.ones(envs.action_space.shape)
+        *_, info = envs.step(big)
+        a = big[0] if not clips else envs.single_action_space.high.astype(np.float64)
+        scale = {MOHopperV3Env: -1.0, mo_mujoco_envs.MOHumanoidEnv: -4.0}[env_class]
+        np.testing.assert_array_equal(info["reward_ctrl"], scale * a @ a)
 
 
 def test_make_vec_returns_the_batched_env():
@@ -164,7 +193,9 @@ def test_seeding():
     assert not np.array_equal(a, c)
     d, _ = envs.reset(seed=[5, None, 7])
     np.testing.assert_array_equal(d[[0, 2]], a[[0, 2]])
-    with pytest.raises(ValueError, match="seed must be an int or a list of 3 seeds"):
+    with pytest.raises(
+        ValueError, match=r"seed: expected an int or a list of 3 seeds, got \[1, 2\]"
+    ):
         envs.reset(seed=[1, 2])
 
 
@@ -181,19 +212,24 @@ def test_thread_count_does_not_change_results():
 def test_bad_arguments_raise():
     envs = MOMujocoVectorEnv(MOHopperV3Env, 2)
     envs.reset(seed=0)
-    with pytest.raises(ValueError, match=r"actions must have shape \(2, 3\), got \(3,\)"):
+    with pytest.raises(ValueError, match=r"actions: expected shape \(2, 3\), got \(3,\)"):
         envs.step(np.zeros(3))
-    with pytest.raises(ValueError, match=r"actions must be finite; rows \[1\] are not"):
+    with pytest.raises(
+        ValueError, match=r"actions: expected finite values, got non-finite rows \[1\]"
+    ):
         envs.step([[0, 0, 0], [0, np.nan, 0]])
     for kwargs, message in [
-        ({"num_envs": 0}, "num_envs must be a positive integer"),
-        ({"num_threads": 0}, "num_threads must be a positive integer"),
-        ({"max_episode_steps": 1.5}, "max_episode_steps must be a positive integer"),
-        ({"autoreset_mode": AutoresetMode.DISABLED}, "autoreset_mode must be"),
-        ({"autoreset_mode": "sometimes"}, "autoreset_mode must be"),
-        ({"reset_noise_scale": -1.0}, "reset_noise_scale must be"),
+        ({"num_envs": 0}, "num_envs: expected a positive integer, got 0"),
+        ({"num_threads": 0}, "num_threads: expected a positive integer, got 0"),
+        ({"max_episode_steps": 1.5}, "max_episode_steps: expected a positive integer, got 1.5"),
+        (
+            {"autoreset_mode": AutoresetMode.DISABLED},
+            "autoreset_mode: expected AutoresetMode.NEXT_STEP",
+        ),
+        ({"autoreset_mode": "sometimes"}, "autoreset_mode: expected AutoresetMode.NEXT_STEP"),
+        ({"reset_noise_scale": -1.0}, "reset_noise_scale: expected a finite number >= 0, got -1.0"),
     ]:
         with pytest.raises(ValueError, match=message):
             MOMujocoVectorEnv(MOHopperV3Env, **{"num_envs": 2, **kwargs})
-    with pytest.raises(ValueError, match="env_class must be a subclass of MOMujocoEnv"):
+    with pytest.raises(ValueError, match="env_class: expected a subclass of MOMujocoEnv, got"):
         MOMujocoVectorEnv(gymnasium.Env, 2)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import time
 import tomllib
@@ -20,25 +21,20 @@ from typing import Any
 
 import numpy as np
 
+from pgmm.algorithms import algorithm_names, config_class
 from pgmm.config import (
     PPOConfig,
     RunConfig,
     config_to_dict,
     parse_field_text,
 )
-from pgmm.executors import GridError
 from pgmm.protocol import PRESETS, merge_tables, preset
-from pgmm.runs import RunFolder, RunFolderError
-from pgmm.trainer import (
-    Settings,
-    algorithm_names,
-    algorithm_spec,
-    front_table,
-    replace_total_steps,
-    settings_from_tables,
-    train,
-)
-from pgmm.workbench import TrainingDivergedError, env_kwargs
+
+if typing.TYPE_CHECKING:
+    from pgmm.trainer import Settings
+
+# torch, the physics and the learners are imported by the commands that use them, so that
+# `pgmm --help`, `pgmm train --help` and `pgmm envs` start in a fraction of a second.
 
 # `--env` is what users type; the config field is `env_id`.
 _ALIASES = {"env_id": ("--env", "--env-id")}
@@ -55,18 +51,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.handler(args) or 0)
-    except (CLIError, ValueError, RunFolderError) as exc:
-        print(f"pgmm {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except TrainingDivergedError as exc:
-        print(f"pgmm {args.command}: training stopped: {exc}", file=sys.stderr)
-        return 1
-    except GridError as exc:
-        print(f"pgmm {args.command}: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(f"pgmm {args.command}: interrupted", file=sys.stderr)
         return 130
+    except _user_errors() as exc:  # an except clause's classes are looked up on an exception
+        print(f"pgmm {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except _divergence_error() as exc:
+        print(f"pgmm {args.command}: training stopped: {exc}", file=sys.stderr)
+        return 1
+    except _grid_error() as exc:
+        print(f"pgmm {args.command}: {exc}", file=sys.stderr)
+        return 1
+
+
+def _user_errors() -> tuple[type[Exception], ...]:
+    from pgmm.runs import RunFolderError
+
+    return (CLIError, ValueError, RunFolderError)
+
+
+def _divergence_error() -> type[Exception]:
+    from pgmm.workbench import TrainingDivergedError
+
+    return TrainingDivergedError
+
+
+def _grid_error() -> type[Exception]:
+    from pgmm.executors import GridError
+
+    return GridError
 
 
 def _pre_parse_algo(argv: list[str]) -> str:
@@ -99,7 +113,23 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument(
         "--quiet", action="store_true", help="one log line per iteration, no progress bar"
     )
-    p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard scalars")
+    board = p.add_mutually_exclusive_group()
+    board.add_argument(
+        "--tensorboard",
+        nargs="?",
+        const=True,
+        default=None,
+        metavar="DIR",
+        help="write TensorBoard scalars to DIR (no DIR: RUN/tensorboard); by default they go to "
+        "RUN/tensorboard when tensorboard is installed",
+    )
+    board.add_argument(
+        "--no-tensorboard",
+        dest="tensorboard",
+        action="store_false",
+        default=None,
+        help="no TensorBoard logs",
+    )
     p.add_argument(
         "--preset",
         choices=sorted(PRESETS),
@@ -114,7 +144,7 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     for section, cls in (
         ("run", RunConfig),
         ("ppo", PPOConfig),
-        ("algorithm", algorithm_spec(algo).config_class),
+        ("algorithm", config_class(algo)),
     ):
         group = p.add_argument_group(f"[{section}] settings")
         _add_config_options(group, cls, section)
@@ -145,6 +175,8 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     p.add_argument("run", type=Path, metavar="RUN")
     p.add_argument("--out", type=Path, help="PNG file (default: RUN/front.png)")
     p.set_defaults(handler=_cmd_plot)
+
+    _add_render_parsers(sub)
 
     p = sub.add_parser(
         "bench",
@@ -186,6 +218,152 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
     return parser
 
 
+def _add_render_parsers(sub: Any) -> None:
+    p = sub.add_parser(
+        "render",
+        help="video of archived policies acting (deterministic episodes, captioned)",
+        description="Record deterministic episodes of a run's archived policies into a GIF or "
+        "an mp4 (mp4 needs the video extra: pip install 'pgmm-algo[video]'). Default: 5 "
+        "policies spread along the front, side by side. Headless: MUJOCO_GL=egl (the default).",
+    )
+    p.add_argument("run", type=Path, metavar="RUN")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--policy", help="archive ids to show, comma-separated (e.g. 12,40)")
+    which.add_argument(
+        "--weights",
+        action="append",
+        help="show the archived policy trained for the nearest preference, e.g. 0.3,0.7 "
+        "(repeat for several)",
+    )
+    p.add_argument(
+        "--count", type=int, default=5, help="policies spread along the front (default: 5)"
+    )
+    p.add_argument("--episodes", type=int, default=1, help="episodes per policy (default: 1)")
+    p.add_argument(
+        "--layout",
+        choices=("side-by-side", "sequence"),
+        default="side-by-side",
+        help="all policies at once in a grid (default) or one after another",
+    )
+    p.add_argument("--columns", type=int, help="grid columns (default: up to 5 in one row)")
+    p.add_argument("--size", default="256x192", help="picture size WxH (default: 256x192)")
+    p.add_argument(
+        "--every", type=int, help="a frame every N env steps (default: real time, <= 25 fps)"
+    )
+    p.add_argument("--max-steps", type=int, help="cut episodes to N steps (default: whole)")
+    p.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
+    p.add_argument(
+        "--camera", default="track", help="model camera (default: track, following the robot)"
+    )
+    p.add_argument("--shadows", action="store_true", help="draw shadows (slow in software GL)")
+    p.add_argument("--out", type=Path, required=True, help="FILE.mp4 or FILE.gif")
+    p.set_defaults(handler=_cmd_render)
+
+    p = sub.add_parser(
+        "report",
+        help="one self-contained HTML page of a run (or of a bench folder)",
+        description="Write an HTML file with everything embedded (opens from disk, offline): "
+        "for a run, the labelled front, animations of policies spread along it, H and S over "
+        "learning steps and the table of front policies; for a `pgmm bench` folder, the table "
+        "with ranks and the fronts of every environment.",
+    )
+    p.add_argument("run", type=Path, metavar="RUN", help="run folder or bench folder")
+    p.add_argument("--out", type=Path, help="HTML file (default: RUN/report.html)")
+    p.add_argument(
+        "--animations", type=int, default=5, help="policies to animate (default: 5; 0: none)"
+    )
+    p.add_argument(
+        "--animation-steps", type=int, default=150, help="env steps per animation (default: 150)"
+    )
+    p.add_argument(
+        "--animation-size", default="240x180", help="animation size WxH (default: 240x180)"
+    )
+    p.set_defaults(handler=_cmd_report)
+
+
+def _parse_size(text: str, option: str) -> tuple[int, int]:
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise CLIError(f"{option}: expected WIDTHxHEIGHT such as 256x192, got {text!r}") from None
+    if width <= 0 or height <= 0:
+        raise CLIError(f"{option}: expected positive sizes, got {text!r}")
+    return width, height
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from pgmm.envs import reward_dim_of
+    from pgmm.render import render_run, use_headless_gl
+    from pgmm.runs import RunFolder
+    from pgmm.trainer import Settings
+
+    use_headless_gl()
+    run = RunFolder.open(args.run)
+    settings = Settings.from_dict(run.config())
+    ids = weights = None
+    if args.policy is not None:
+        try:
+            ids = [int(part) for part in args.policy.split(",") if part.strip()]
+        except ValueError:
+            raise CLIError(f"--policy: expected comma-separated ids, got {args.policy!r}") from None
+    if args.weights is not None:
+        m = reward_dim_of(settings.run.env_id)
+        weights = [_parse_weights(text, m) for text in args.weights]
+    for option, value in (("--count", args.count), ("--episodes", args.episodes)):
+        if value <= 0:
+            raise CLIError(f"{option}: expected a positive number, got {value}")
+    width, height = _parse_size(args.size, "--size")
+    result = render_run(
+        run,
+        args.out,
+        ids=ids,
+        weights=weights,
+        count=args.count,
+        episodes=args.episodes,
+        layout=args.layout,
+        columns=args.columns,
+        width=width,
+        height=height,
+        every=args.every,
+        max_steps=args.max_steps,
+        seed=args.seed,
+        camera=args.camera or None,
+        shadows=args.shadows,
+    )
+    names = _objective_names(settings.run.env_id)
+    for clip in result.clips:
+        returns = clip.returns.mean(axis=0)
+        print(
+            f"#{clip.entry_id} ω=({', '.join(f'{w:.3f}' for w in clip.preference)}): "
+            + ", ".join(f"{n} {f:.2f}" for n, f in zip(names, returns, strict=True))
+            + f" over {', '.join(str(n) for n in clip.lengths)} steps"
+        )
+    w, h = result.size
+    print(f"wrote {args.out} ({result.frames} frames, {w}x{h}, {result.fps:.3g} fps)")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from pgmm.render import use_headless_gl
+    from pgmm.report import write_report
+
+    use_headless_gl()
+    if args.animations < 0:
+        raise CLIError(f"--animations: expected a non-negative number, got {args.animations}")
+    if args.animation_steps <= 0:
+        raise CLIError(f"--animation-steps: expected a positive number, got {args.animation_steps}")
+    out = args.out or args.run / "report.html"
+    path = write_report(
+        args.run,
+        out,
+        animations=args.animations,
+        animation_steps=args.animation_steps,
+        animation_size=_parse_size(args.animation_size, "--animation-size"),
+    )
+    print(f"wrote {path}")
+    return 0
+
+
 def _add_config_options(group: Any, cls: type, section: str) -> None:
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
@@ -213,12 +391,13 @@ def _add_config_options(group: Any, cls: type, section: str) -> None:
 
 def _settings_from_args(args: argparse.Namespace) -> Settings:
     """Defaults < the preset (for the chosen env) < the --config file < command-line options."""
+    from pgmm.trainer import settings_from_tables
+
     algo = args.algo or "pg-meta-morl"
-    spec = algorithm_spec(algo)
     toml: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
     if args.config is not None:
         toml = _read_toml(args.config, toml)
-    classes = {"run": RunConfig, "ppo": PPOConfig, "algorithm": spec.config_class}
+    classes = {"run": RunConfig, "ppo": PPOConfig, "algorithm": config_class(algo)}
     given: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
     for key, value in vars(args).items():
         if "." in key:
@@ -252,6 +431,10 @@ def _read_toml(path: Path, tables: dict[str, dict[str, Any]]) -> dict[str, dict[
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
+    from pgmm.runs import RunFolder
+    from pgmm.trainer import Settings, front_table, replace_total_steps, train
+    from pgmm.workbench import env_kwargs
+
     progress = "log" if args.quiet else "bar"
     if args.resume is not None:
         run = RunFolder.open(args.resume)
@@ -361,6 +544,8 @@ def _parse_weights(text: str, reward_dim: int) -> np.ndarray:
 
 def _cmd_adapt(args: argparse.Namespace) -> int:
     from pgmm.adaptation import adapt_run
+    from pgmm.runs import RunFolder
+    from pgmm.trainer import Settings
 
     if args.iterations <= 0:
         raise CLIError(f"--iterations: expected a positive number, got {args.iterations}")
@@ -398,6 +583,8 @@ def _cmd_adapt(args: argparse.Namespace) -> int:
 
 def _cmd_eval(args: argparse.Namespace) -> int:
     from pgmm.adaptation import evaluate_run
+    from pgmm.runs import RunFolder
+    from pgmm.trainer import Settings, front_table
 
     if args.episodes <= 0:
         raise CLIError(f"--episodes: expected a positive number, got {args.episodes}")
@@ -416,6 +603,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from pgmm.plotting import plot_run
+    from pgmm.runs import RunFolder
 
     run = RunFolder.open(args.run)
     out = args.out or run.path / "front.png"
@@ -544,6 +732,10 @@ def _grid_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _cmd_envs(args: argparse.Namespace) -> int:
+    if "mujoco" not in sys.modules:
+        # Listing the envs compiles their models but never renders: spare mujoco's import of
+        # an OpenGL context (this process ends after printing).
+        os.environ["MUJOCO_GL"] = "disable"
     from pgmm.envs import describe_envs
 
     print(describe_envs())

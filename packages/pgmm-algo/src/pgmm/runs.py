@@ -206,19 +206,20 @@ class RunFolder:
 
 
 def read_run_files(path: str | os.PathLike[str]) -> dict[str, bytes]:
-    """The files of a run folder, ``{name: content}``; ``{}`` if the folder does not exist.
+    """The files of a run folder, ``{relative path: content}``; ``{}`` if there is no folder.
 
-    Only the folder's top-level files are taken (not ``tensorboard/``), and not the hidden
-    temporary files an atomic write leaves while it runs.
+    Subfolders are included (``tensorboard/events...``, as a ``/``-separated path); the hidden
+    temporary files an atomic write leaves while it runs are not.
     """
     folder = Path(path)
     if not folder.is_dir():
         return {}
-    return {
-        entry.name: entry.read_bytes()
-        for entry in sorted(folder.iterdir())
-        if entry.is_file() and not entry.name.startswith(".")
-    }
+    files = {}
+    for entry in sorted(folder.rglob("*")):
+        rel = entry.relative_to(folder)
+        if entry.is_file() and not any(part.startswith(".") for part in rel.parts):
+            files[rel.as_posix()] = entry.read_bytes()
+    return files
 
 
 def write_run_files(
@@ -232,11 +233,16 @@ def write_run_files(
     """
     folder = Path(path)
     for name in files:
-        if not name or name != Path(name).name or name.startswith("."):
-            raise RunFolderError(f"run files: expected plain file names, got {name!r}")
+        parts = name.split("/")
+        if not name or any(p in ("", ".", "..") or p.startswith(".") for p in parts):
+            raise RunFolderError(
+                f"run files: expected relative paths inside the run folder, got {name!r}"
+            )
     folder.mkdir(parents=True, exist_ok=True)
     first = [n for n in (CONFIG_FILE, CHECKPOINT_FILE) if n in files]
     tail = [n for n in last if n in files]
     middle = sorted(set(files) - set(first) - set(tail))
     for name in first + middle + tail:
-        atomic_write_bytes(folder / name, files[name])
+        target = folder / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(target, files[name])
