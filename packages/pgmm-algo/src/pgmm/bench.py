@@ -53,10 +53,10 @@ ADAPTATION_FILE = "adaptation.json"  # a pg-meta-morl run's Fig. 5 curves, once 
 
 BACKENDS = ("local", "ray")
 
-RAY_THREADS = 2
-"""CPUs (physics threads) a Ray task asks for without ``--threads``: a grid finishes soonest
-with many runs of few threads each, since a run's PPO updates use one core whatever its
-physics threads (see the README for the measured speed-up of 2 threads over 1)."""
+RAY_THREADS = 1
+"""CPUs (physics threads) a Ray task asks for without ``--threads``: one, so that a node of C
+CPUs trains C runs at once. A second physics thread made a run at most a few percent faster
+here, and HalfCheetah slower (see the README), while it halves the runs a node holds."""
 
 ALGORITHM_LABELS = {
     "ra": "RA",

@@ -685,7 +685,7 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
         "--threads",
         type=int,
         help="physics threads of each run, and the CPUs a Ray task asks for (default: local, "
-        "the machine's CPUs shared among --jobs; ray, 2)",
+        "the machine's CPUs shared among --jobs; ray, 1)",
     )
     g.add_argument(
         "--max-retries",
