@@ -310,17 +310,7 @@ def build_table(
                 text.append(f"**{cell}**" if r == best else cell)
             lines.append(f"| {env} | {metric} (×10^{exp}) | " + " | ".join(text) + " |")
             for algo, c, r in zip(plan.algos, cells, ranks, strict=True):
-                csv_rows.append(
-                    {
-                        "env": env,
-                        "metric": metric,
-                        "algo": algo,
-                        "mean": c.mean,  # type: ignore[union-attr]
-                        "std": c.std,  # type: ignore[union-attr]
-                        "runs": c.runs,  # type: ignore[union-attr]
-                        "rank": r,
-                    }
-                )
+                csv_rows.append(_csv_row(env, metric, algo, c, r))
     for metric in ("H", "S"):
         n = rows_per_metric[metric]
         if n:
@@ -329,17 +319,7 @@ def build_table(
                 f"| Average rank | {metric} | " + " | ".join(f"{a:.2f}" for a in avg) + " |"
             )
             for algo, a in zip(plan.algos, avg, strict=True):
-                csv_rows.append(
-                    {
-                        "env": "average",
-                        "metric": metric,
-                        "algo": algo,
-                        "mean": "",
-                        "std": "",
-                        "runs": "",
-                        "rank": a,
-                    }
-                )
+                csv_rows.append(_csv_row("average", metric, algo, None, a))
     return "\n".join(lines) + "\n", csv_rows
 
 
@@ -362,17 +342,22 @@ def _steps_rows(
     lines.append(f"| {env} | steps: learning + evaluation (×10^6) | " + " | ".join(cells) + " |")
     for metric, cells_of in (("learning_steps", learning), ("eval_steps", evaluation)):
         for algo, c in zip(plan.algos, cells_of, strict=True):
-            csv_rows.append(
-                {
-                    "env": env,
-                    "metric": metric,
-                    "algo": algo,
-                    "mean": c.mean,  # type: ignore[union-attr]
-                    "std": c.std,  # type: ignore[union-attr]
-                    "runs": c.runs,  # type: ignore[union-attr]
-                    "rank": "",
-                }
-            )
+            csv_rows.append(_csv_row(env, metric, algo, c, None))
+
+
+def _csv_row(
+    env: str, metric: str, algo: str, cell: CellStats | None, rank: float | None
+) -> dict[str, Any]:
+    """One row of table.csv; empty fields where a row has no such value."""
+    return {
+        "env": env,
+        "metric": metric,
+        "algo": algo,
+        "mean": "" if cell is None else cell.mean,
+        "std": "" if cell is None else cell.std,
+        "runs": "" if cell is None else cell.runs,
+        "rank": "" if rank is None else rank,
+    }
 
 
 def _rank_text(rank: float) -> str:
