@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/training.py [--env mo-HalfCheetah-v2 | --env all] [--total-steps 200000]
-        [--algo pg-meta-morl] [--before /tmp/before] [--repeats 1]
+        [--algo pg-meta-morl] [--before /tmp/before] [--repeats 1] [--threads 1 2]
 
 Each run trains with the default config in a fresh process (this file with ``--child``), and
 the same process times the raw physics just before and just after it (the faster counts):
@@ -15,6 +15,10 @@ a fraction of that physics speed; evaluation steps per second as a fraction of t
 and the seconds per iteration of each phase. ``--before DIR`` runs the same with the sources
 of another checkout (e.g. ``git worktree add /tmp/before <commit>``) in the same invocation,
 run for run alternately, so that both are measured under the same machine load.
+``--threads 1 2`` does the same for physics thread counts (``RunConfig.threads``, ``--threads``
+of ``pgmm train``): one row per count, run for run alternately, and a speed-up line per
+environment (each count's steps/s over the first count's, end to end, in the rollouts and in
+raw physics).
 
 Targets (issue 10, HalfCheetah, default config): end to end >= 0.25x physics, rollouts >= 0.7x
 physics, evaluation >= 1.0x the rollouts' steps/s.
@@ -44,14 +48,22 @@ ENVS = (
 )
 
 
-def physics_steps_per_second(env_id: str, num_envs: int, steps: int = 2000) -> float:
+def physics_steps_per_second(
+    env_id: str, num_envs: int, steps: int = 2000, *, threads: int | None = None
+) -> float:
     """Batched vector env stepped with random actions: the ceiling for learning throughput."""
     import gymnasium
     import numpy as np
 
     import mo_mujoco_envs  # noqa: F401
+    from pgmm.envs import physics_threads
 
-    envs = gymnasium.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    envs = gymnasium.make_vec(
+        env_id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        num_threads=physics_threads(threads, num_envs),
+    )
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     low, high = envs.single_action_space.low, envs.single_action_space.high
@@ -66,7 +78,7 @@ def physics_steps_per_second(env_id: str, num_envs: int, steps: int = 2000) -> f
     return (steps // 3) * num_envs / best
 
 
-def child(env_id: str, algo: str, total_steps: int) -> dict[str, float]:
+def child(env_id: str, algo: str, total_steps: int, threads: int | None) -> dict[str, float]:
     """One training run and its physics reference, in this process."""
     from pgmm.config import PPOConfig, RunConfig
     from pgmm.envs import env_dims
@@ -76,7 +88,7 @@ def child(env_id: str, algo: str, total_steps: int) -> dict[str, float]:
     algo_config = algorithm_spec(algo).config_class()
     settings = Settings(
         algo=algo,
-        run=RunConfig(env_id=env_id, total_steps=total_steps, seed=0),
+        run=RunConfig(env_id=env_id, total_steps=total_steps, seed=0, threads=threads),
         ppo=ppo,
         algorithm=algo_config,
     )
@@ -85,7 +97,7 @@ def child(env_id: str, algo: str, total_steps: int) -> dict[str, float]:
         algo_config = algo_config.resolved(dims.reward_dim)
     tasks = getattr(algo_config, "num_tasks", None) or 6
     copies = tasks * ppo.with_env_copies_for(dims.max_episode_steps).num_envs
-    physics_before = physics_steps_per_second(env_id, copies)
+    physics_before = physics_steps_per_second(env_id, copies, threads=threads)
     result = train(settings, None, progress="none")
     last = result.metrics[-1]
     return {
@@ -99,16 +111,20 @@ def child(env_id: str, algo: str, total_steps: int) -> dict[str, float]:
         "selection": last.get("selection_seconds", 0.0),
         "copies": copies,
         # the faster of just before and just after the run: the machine may be shared
-        "physics": max(physics_before, physics_steps_per_second(env_id, copies)),
+        "physics": max(physics_before, physics_steps_per_second(env_id, copies, threads=threads)),
     }
 
 
-def run_child(tree: Path, env_id: str, algo: str, total_steps: int) -> dict[str, float]:
+def run_child(
+    tree: Path, env_id: str, algo: str, total_steps: int, threads: int | None = None
+) -> dict[str, float]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(str(tree / "packages" / p / "src") for p in PACKAGES)
     env.setdefault("MUJOCO_GL", "egl")
     command = [sys.executable, str(Path(__file__).resolve()), "--child", "--env", env_id]
     command += ["--algo", algo, "--total-steps", str(total_steps)]
+    if threads is not None:
+        command += ["--threads", str(threads)]
     done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -126,6 +142,7 @@ def ratios(r: dict[str, float]) -> dict[str, float]:
         "update_it": r["update"] / per_iteration,
         "rollout_it": r["rollout"] / per_iteration,
         "eval_it": r["evaluation"] / per_iteration,
+        "rollout_rate": rollout_rate,
         "physics": r["physics"],
     }
 
@@ -137,38 +154,62 @@ def main() -> None:
     parser.add_argument("--total-steps", type=float, default=200_000)
     parser.add_argument("--before", type=Path, help="another checkout, measured alongside")
     parser.add_argument("--repeats", type=int, default=1, help="runs per tree (median shown)")
+    parser.add_argument(
+        "--threads", type=int, nargs="+", help="physics thread counts, one row each"
+    )
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     steps = int(args.total_steps)
     if args.child:
-        print(json.dumps(child(args.env, args.algo, steps)))
+        threads = args.threads[0] if args.threads else None
+        print(json.dumps(child(args.env, args.algo, steps, threads)))
         return
 
     envs = ENVS if args.env == "all" else tuple(args.env.split(","))
     trees = [("now", HERE)] + ([("before", args.before)] if args.before else [])
+    counts: list[int | None] = list(args.threads) if args.threads else [None]
+    rows = [(name, tree, t) for name, tree in trees for t in counts]
     print(
         f"{args.algo}, {steps:,}-step budget, default config, {args.repeats} run(s) per row "
         f"(median); physics = raw batched vector-env steps/s of the same copies, no policy"
     )
     header = (
-        f"{'environment':<18} {'tree':<7} {'e2e steps/s':>11} {'e2e/phys':>8} "
+        f"{'environment':<18} {'tree':<7} {'threads':>7} {'e2e steps/s':>11} {'e2e/phys':>8} "
         f"{'rollout/phys':>12} {'eval/rollout':>12} {'rollout s/it':>12} "
         f"{'update s/it':>11} {'eval s/it':>9} {'physics':>8}"
     )
     print(header)
     for env_id in envs:
-        runs: dict[str, list[dict[str, float]]] = {name: [] for name, _ in trees}
+        runs: dict[tuple[str, int | None], list[dict[str, float]]] = {
+            (name, t): [] for name, _, t in rows
+        }
         for _ in range(args.repeats):
-            for name, tree in trees:  # alternately, so both see the same machine load
-                runs[name].append(ratios(run_child(tree, env_id, args.algo, steps)))
-        for name, _ in trees:
-            med = {key: statistics.median(r[key] for r in runs[name]) for key in runs[name][0]}
+            for name, tree, t in rows:  # alternately, so all see the same machine load
+                runs[name, t].append(ratios(run_child(tree, env_id, args.algo, steps, t)))
+        medians = {}
+        for name, _, t in rows:
+            med = {
+                key: statistics.median(r[key] for r in runs[name, t]) for key in runs[name, t][0]
+            }
+            medians[name, t] = med
+            shown = "auto" if t is None else str(t)
             print(
-                f"{env_id:<18} {name:<7} {med['e2e']:>11,.0f} {med['e2e_x']:>8.2f} "
+                f"{env_id:<18} {name:<7} {shown:>7} {med['e2e']:>11,.0f} {med['e2e_x']:>8.2f} "
                 f"{med['rollout_x']:>12.2f} {med['eval_x']:>12.2f} {med['rollout_it']:>12.2f} "
                 f"{med['update_it']:>11.2f} {med['eval_it']:>9.2f} {med['physics']:>8,.0f}",
                 flush=True,
             )
+        if len(counts) > 1:
+            base = medians["now", counts[0]]
+            for t in counts[1:]:
+                m = medians["now", t]
+                print(
+                    f"{env_id:<18} speed-up of {t} threads over {counts[0]}: end to end "
+                    f"{m['e2e'] / base['e2e']:.2f}x, rollouts "
+                    f"{m['rollout_rate'] / base['rollout_rate']:.2f}x, raw physics "
+                    f"{m['physics'] / base['physics']:.2f}x",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

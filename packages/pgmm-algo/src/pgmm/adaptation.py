@@ -64,6 +64,7 @@ def adapt(
     ppo: PPOConfig | None = None,
     seed: int = 0,
     eval_episodes: int = 1,
+    threads: int | None = None,
     contact_forces: bool = True,
 ) -> AdaptationResult:
     """Adapt a policy (or, with ``initial_state=None``, a random one) to each preference.
@@ -84,6 +85,8 @@ def adapt(
         ``ppo.learning_rate`` (no decay).
     eval_episodes, contact_forces
         As in :class:`~pgmm.config.RunConfig`: how F(π) is measured and what the env observes.
+    threads
+        Physics threads of the vector envs (default: the CPUs available, up to the copies).
     """
     if iterations <= 0:
         raise ValueError(f"iterations: expected a positive number, got {iterations}")
@@ -95,6 +98,7 @@ def adapt(
         total_steps=iterations * k * ppo.steps_per_task,
         seed=seed,
         eval_episodes=eval_episodes,
+        threads=threads,
         contact_forces=contact_forces,
     )
     bench = Workbench(run, ppo)
@@ -129,7 +133,13 @@ def _run_settings(run: RunFolder) -> Any:
 
 
 def adapt_run(
-    run: RunFolder, preferences: Any, *, iterations: int = 15, init: str = "meta", seed: int = 0
+    run: RunFolder,
+    preferences: Any,
+    *,
+    iterations: int = 15,
+    init: str = "meta",
+    seed: int = 0,
+    threads: int | None = None,
 ) -> AdaptationResult:
     """:func:`adapt` from a run folder's meta-policy (``init='meta'``) or from scratch."""
     settings = _run_settings(run)
@@ -151,6 +161,7 @@ def adapt_run(
         ppo=settings.ppo,
         seed=seed,
         eval_episodes=settings.run.eval_episodes,
+        threads=threads,
         contact_forces=settings.run.contact_forces,
     )
 

@@ -177,6 +177,7 @@ def train(
     stream: TextIO | None = None,
     tensorboard: bool | str | Path | None = None,
     max_iterations: int | None = None,
+    on_iteration: Callable[[dict[str, float]], None] | None = None,
 ) -> TrainResult:
     """Run (or, with ``resume``, continue) a training run until the budget is used.
 
@@ -185,6 +186,8 @@ def train(
     early (used to test interruption; the budget still bounds the run). ``tensorboard``: None
     logs into ``RUN/tensorboard`` if tensorboard is installed, False never, True there always, a
     path there (:mod:`pgmm.tensorboard_log`).
+    ``on_iteration`` is called with each iteration's metrics row once the run folder holds that
+    iteration (the bench grid reports progress and ships checkpoints with it).
     """
     if progress not in ("bar", "log", "none"):
         raise ValueError(f"progress: expected 'bar', 'log' or 'none', got {progress!r}")
@@ -228,6 +231,7 @@ def train(
             stream=stream,
             tensorboard=tensorboard,
             max_iterations=max_iterations,
+            on_iteration=on_iteration,
         )
     finally:
         bench.close()
@@ -252,6 +256,7 @@ def _run_iterations(
     stream: TextIO,
     tensorboard: bool | str | Path | None,
     max_iterations: int | None,
+    on_iteration: Callable[[dict[str, float]], None] | None = None,
 ) -> None:
     """Iterate while the next iteration fits in the budget, saving the run after each one."""
     writer = open_log(
@@ -282,6 +287,8 @@ def _run_iterations(
             metrics.append(row)
             if folder is not None:
                 _save(folder, bench, algorithm, metrics)
+            if on_iteration is not None:
+                on_iteration(row)
             if writer is not None:
                 writer.write(row)
             if bar is not None:
