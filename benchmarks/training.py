@@ -80,12 +80,14 @@ def physics_steps_per_second(
 
 def child(env_id: str, algo: str, total_steps: int, threads: int | None) -> dict[str, float]:
     """One training run and its physics reference, in this process."""
+    from pgmm.algorithms import config_class
     from pgmm.config import PPOConfig, RunConfig
     from pgmm.envs import env_dims
-    from pgmm.trainer import Settings, algorithm_spec, train
+    from pgmm.settings import Settings
+    from pgmm.trainer import train
 
     ppo = PPOConfig()
-    algo_config = algorithm_spec(algo).config_class()
+    algo_config = config_class(algo)()
     settings = Settings(
         algo=algo,
         run=RunConfig(env_id=env_id, total_steps=total_steps, seed=0, threads=threads),

@@ -76,11 +76,13 @@ def test_presets_and_bad_options():
     assert (settings.run.total_steps, settings.run.seed) == (10**6, 3)
     assert settings.ppo.steps_per_task == 4096
     assert settings.algorithm.num_tasks == 15
-    with pytest.raises(ValueError, match="--preset"):
+    with pytest.raises(ValueError, match=r"^preset: expected one of"):
         make_plan(preset="huge")
-    with pytest.raises(ValueError, match="--algo: unknown algorithm 'dqn'"):
+    with pytest.raises(ValueError, match=r"^algos: unknown algorithm 'dqn'"):
         make_plan(algos=["dqn"], total_steps=10)
-    with pytest.raises(ValueError, match="--total-steps: required without --preset"):
+    with pytest.raises(ValueError, match=r"^envs: unknown environment 'mo-Nowhere-v0'"):
+        make_plan(envs=["mo-Nowhere-v0"], total_steps=10)
+    with pytest.raises(ValueError, match=r"^total_steps: required without a preset"):
         make_plan(envs=["mo-HalfCheetah-v2"])
 
 
@@ -155,7 +157,7 @@ def test_adaptation_figure(tmp_path):
 
 def test_table_only_needs_an_existing_folder(tmp_path):
     plan = make_plan(envs=["mo-ToyPointMass-v0"], algos=["ra"], seeds=1, total_steps=192)
-    with pytest.raises(ValueError, match=r"--out: .* is not a benchmark folder"):
+    with pytest.raises(ValueError, match=r"^out: .* is not a benchmark folder"):
         run_bench(plan, tmp_path / "missing", table_only=True)
 
 

@@ -70,7 +70,7 @@ def test_toml_config_and_command_line_precedence(tmp_path):
     ("argv", "message"),
     [
         (["train", "--env", "mo-Hoper-v3"], "--env: unknown environment 'mo-Hoper-v3'; did you mean"),
-        (["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "0"], "total_steps: expected a positive"),
+        (["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "0"], "--total-steps: expected a positive integer, got 0"),
         (["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "lots"], "--total-steps: expected a whole number"),
         (["train", "--gamma", "2"], "gamma: expected a value in"),
         (["train", "--config", "/nonexistent/run.toml"], "--config: /nonexistent/run.toml does not exist"),
@@ -81,6 +81,33 @@ def test_toml_config_and_command_line_precedence(tmp_path):
 def test_bad_input_is_named_before_any_work(argv, message, capsys):
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_errors_name_the_option_given_and_the_key_of_the_file(tmp_path, capsys):
+    toml = tmp_path / "run.toml"
+    toml.write_text('[run]\nenv_id = "mo-ToyPointMass-v0"\ntotal_steps = 0\n')
+    assert main(["train", "--config", str(toml)]) == 2
+    err = capsys.readouterr().err
+    assert "pgmm train: error: total_steps: expected a positive integer, got 0" in err
+    assert main(["train", "--config", str(toml), "--total-steps", "-3"]) == 2
+    assert "error: --total-steps: expected a positive integer, got -3" in capsys.readouterr().err
+    bench = ["bench", "--out", str(tmp_path / "b"), "--total-steps", "1e4", "--dry-run"]
+    assert main([*bench, "--envs", "mo-Nowhere-v0"]) == 2
+    assert "error: --envs: unknown environment 'mo-Nowhere-v0'" in capsys.readouterr().err
+    assert main([*bench, "--algos", "dqn"]) == 2
+    assert "error: --algos: unknown algorithm 'dqn'" in capsys.readouterr().err
+    assert main([*bench, "--total-steps", "many"]) == 2
+    assert "error: --total-steps: expected a whole number, got 'many'" in capsys.readouterr().err
+
+
+def test_choice_options_list_their_choices(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["train", "--objective-estimate", "guess"])
+    assert stop.value.code == 2
+    assert "invalid choice: 'guess' (choose from" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["train", "--algo", "moead", "--help"])
+    assert "--scalarisation {weighted-sum,tchebycheff}" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

@@ -1,13 +1,16 @@
-"""Config dataclasses: defaults, validation, text and TOML coercion."""
+"""Config dataclasses: defaults, validation, text and TOML coercion, the options they make."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import typing
 
 import numpy as np
 import pytest
 
 import mo_metrics
+from pgmm._options import add_config_options, coerce, config_from_mapping
 from pgmm.config import (
     MetaMORLConfig,
     MOEADConfig,
@@ -17,11 +20,10 @@ from pgmm.config import (
     PPOConfig,
     RAConfig,
     RunConfig,
-    config_from_mapping,
     config_to_dict,
     default_num_tasks,
+    field_choices,
     field_docs,
-    parse_field_text,
 )
 
 
@@ -107,16 +109,88 @@ def test_a_resolved_n_is_validated_too():
         MOEADConfig(neighbourhood=9).resolved(2)
 
 
-def test_parse_field_text():
-    assert parse_field_text(RunConfig, "total_steps", "5e6") == 5_000_000
-    assert parse_field_text(PPOConfig, "hidden_sizes", "32, 16") == (32, 16)
-    assert parse_field_text(RunConfig, "ref_point", "none") is None
-    assert parse_field_text(RunConfig, "ref_point", "0,-1.5") == (0.0, -1.5)
-    assert parse_field_text(PPOConfig, "lr_decay", "false") is False
-    with pytest.raises(ValueError, match="--total-steps: expected a whole number"):
-        parse_field_text(RunConfig, "total_steps", "1.5")
-    with pytest.raises(ValueError, match="--gamma: expected a number"):
-        parse_field_text(PPOConfig, "gamma", "high")
+def test_coerce_parses_command_line_text():
+    assert coerce(RunConfig, "total_steps", "5e6") == 5_000_000
+    assert coerce(RunConfig, "seed", "12345678901234567890") == 12345678901234567890  # exact
+    assert coerce(PPOConfig, "hidden_sizes", "32, 16") == (32, 16)
+    assert coerce(RunConfig, "ref_point", "none") is None
+    assert coerce(RunConfig, "ref_point", "0,-1.5") == (0.0, -1.5)
+    assert coerce(PPOConfig, "lr_decay", "false") is False
+    assert coerce(PPOConfig, "num_envs", "none") is None
+    with pytest.raises(ValueError, match=r"^total_steps: expected a whole number, got '1.5'"):
+        coerce(RunConfig, "total_steps", "1.5")
+    with pytest.raises(ValueError, match=r"^gamma: expected a number, got 'high'"):
+        coerce(PPOConfig, "gamma", "high")
+
+
+def test_coerce_checks_typed_values_as_toml_gives_them():
+    assert coerce(RunConfig, "total_steps", 5e6) == 5_000_000  # TOML's 5e6 is a float
+    assert coerce(PPOConfig, "hidden_sizes", [32, 16]) == (32, 16)
+    assert coerce(PPOConfig, "gamma", 1) == 1.0
+    assert coerce(PPOConfig, "lr_decay", False) is False
+    with pytest.raises(ValueError, match=r"^total_steps: expected a whole number, got True"):
+        coerce(RunConfig, "total_steps", True)
+    with pytest.raises(ValueError, match=r"^hidden_sizes: expected a list, got 64"):
+        coerce(PPOConfig, "hidden_sizes", 64)
+    with pytest.raises(ValueError, match=r"^env_id: expected text, got 3"):
+        coerce(RunConfig, "env_id", 3)
+    with pytest.raises(ValueError, match=r"^total_steps: expected a value, got nothing"):
+        coerce(RunConfig, "total_steps", None)
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs"),
+    [
+        (RunConfig, {"total_steps": 0}),
+        (RunConfig, {"total_steps": 2.0}),  # whole, but not an integer: the same check
+        (RunConfig, {"eval_episodes": True}),
+        (PPOConfig, {"steps_per_task": 1.5}),
+        (PPOConfig, {"torch_threads": 0}),
+        (PGMetaMORLConfig, {"candidates": 2.5}),
+        (MOEADConfig, {"share_interval": 0}),
+        (MetaMORLConfig, {"meta_updates": 0.5}),
+    ],
+)
+def test_every_count_is_a_positive_integer(cls, kwargs):
+    ((name, value),) = kwargs.items()
+    with pytest.raises(ValueError, match=rf"^{name}: expected a positive integer, got {value!r}$"):
+        cls(**kwargs)
+
+
+def test_optional_counts_say_none_is_allowed():
+    with pytest.raises(ValueError, match=r"^threads: expected a positive integer or None, got 0$"):
+        RunConfig(threads=0)
+    with pytest.raises(ValueError, match=r"^num_buffers: expected an integer >= 2 or None, got 1$"):
+        PGMORLConfig(num_buffers=1)
+    with pytest.raises(ValueError, match=r"^seed: expected a non-negative integer, got -1$"):
+        RunConfig(seed=-1)
+
+
+CHOICES = {
+    RunConfig: {"objective_estimate": ("evaluate", "rollout")},
+    PGMetaMORLConfig: {
+        "augment_estimate": ("surrogate", "evaluate"),
+        "prediction_data": ("all", "adaptation"),
+    },
+    PGMORLConfig: {"metric_units": ("raw", "normalised")},
+    MOEADConfig: {"scalarisation": ("weighted-sum", "tchebycheff")},
+}
+
+
+@pytest.mark.parametrize("cls", [PPOConfig, RAConfig, MetaMORLConfig, NSGA2Config, *CHOICES])
+def test_choice_fields_are_literals_checked_and_offered_as_choices(cls):
+    assert field_choices(cls) == CHOICES.get(cls, {})
+    parser = argparse.ArgumentParser()
+    add_config_options(parser, cls, "x")
+    for name, choices in CHOICES.get(cls, {}).items():
+        assert typing.get_args(typing.get_type_hints(cls)[name]) == choices
+        option = "--" + name.replace("_", "-")
+        assert f"{option} {{{','.join(choices)}}}" in parser.format_help()
+        assert getattr(parser.parse_args([option, choices[1]]), f"x.{name}") == choices[1]
+        with pytest.raises(SystemExit):
+            parser.parse_args([option, "other"])
+        with pytest.raises(ValueError, match=rf"^{name}: expected '.*' or '.*', got 'other'$"):
+            cls(**{name: "other"})
 
 
 def test_config_from_mapping_rejects_unknown_keys_with_a_suggestion():
@@ -128,7 +202,9 @@ def test_config_round_trips_through_a_dict():
     ppo = PPOConfig(hidden_sizes=(32,), gamma=0.99)
     again = config_from_mapping(PPOConfig, config_to_dict(ppo), where="x")
     assert again == ppo
-    with pytest.raises(ValueError, match="total_steps: expected a whole number"):
+    with pytest.raises(ValueError, match=r"^total_steps: expected a whole number"):
         config_from_mapping(RunConfig, {"total_steps": 2.5}, where="x")
-    with pytest.raises(ValueError, match="lr_decay: expected true or false"):
+    with pytest.raises(ValueError, match=r"^lr_decay: expected true or false"):
         config_from_mapping(PPOConfig, {"lr_decay": 1}, where="x")
+    with pytest.raises(ValueError, match=r"^total_steps: expected a whole number, got '1.5'"):
+        config_from_mapping(RunConfig, {"total_steps": "1.5"}, where="x")  # text in TOML

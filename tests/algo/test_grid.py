@@ -15,7 +15,8 @@ from pgmm.config import PPOConfig, RAConfig, RunConfig
 from pgmm.envs import physics_threads
 from pgmm.executors import GridError, GridProgress, GridRun
 from pgmm.runs import read_run_files, write_run_files
-from pgmm.trainer import Settings, train
+from pgmm.settings import Settings
+from pgmm.trainer import train
 from pgmm.workbench import Workbench
 
 TINY_PPO = {"steps_per_task": 64, "num_envs": 2, "update_epochs": 1, "num_minibatches": 2}
@@ -161,7 +162,7 @@ def test_physics_threads_reach_the_vector_env_and_do_not_change_the_run():
         archive = train(settings, None, progress="none").archive
         archives.append(archive.objectives.tolist())
     assert archives[0] == archives[1]
-    with pytest.raises(ValueError, match="threads: expected a positive value, got 0"):
+    with pytest.raises(ValueError, match=r"^threads: expected a positive integer or None, got 0"):
         RunConfig(threads=0)
 
 

@@ -12,7 +12,8 @@ import pytest
 from pgmm.algorithms.meta_rl import adapt_to_tasks, meta_update
 from pgmm.algorithms.pg_meta_morl import PGMetaMORL
 from pgmm.config import MetaMORLConfig, PGMetaMORLConfig, PPOConfig, RAConfig, RunConfig
-from pgmm.trainer import Settings, build, train
+from pgmm.settings import Settings
+from pgmm.trainer import build, train
 from pgmm.workbench import Workbench
 
 FAST_PPO = PPOConfig(steps_per_task=400, num_envs=4, num_minibatches=4, learning_rate=3e-3)

@@ -119,9 +119,9 @@ def test_presets():
     quick = preset("quick").values("mo-Hopper-v3", "pg-meta-morl")
     assert quick["run"]["total_steps"] == 800_000
     assert quick["algorithm"] == {}
-    with pytest.raises(ValueError, match="--preset: expected one of"):
+    with pytest.raises(ValueError, match=r"^preset: expected one of"):
         preset("huge")
-    with pytest.raises(ValueError, match="--env: PGMORL has no run script"):
+    with pytest.raises(ValueError, match=r"^env_id: PGMORL has no run script"):
         preset("paper").values("mo-ToyPointMass-v0", "ra")
 
 
@@ -178,7 +178,7 @@ def test_the_dry_run_json_is_what_the_run_folder_records(capsys, tmp_path):
 
 def test_contact_forces_off_is_refused_by_envs_without_them(capsys):
     assert main(["train", "--env", "mo-Ant-v2", "--no-contact-forces", "--dry-run"]) == 2
-    assert "contact_forces: mo-Ant-v2 has no contact forces" in capsys.readouterr().err
+    assert "error: --no-contact-forces: mo-Ant-v2 has no contact forces" in capsys.readouterr().err
 
 
 def test_the_root_readme_shows_the_current_table():

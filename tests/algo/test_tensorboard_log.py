@@ -25,11 +25,11 @@ def test_where_the_logs_go():
     assert resolve_log_dir(False, run, installed=True) is None
     assert resolve_log_dir(True, run, installed=True) == run / "tensorboard"
     assert resolve_log_dir("tb/x", run, installed=True) == Path("tb/x")
-    with pytest.raises(ValueError, match=r"--tensorboard: the tensorboard package is not inst"):
+    with pytest.raises(ValueError, match=r"^tensorboard: the tensorboard package is not inst"):
         resolve_log_dir(True, run, installed=False)
-    with pytest.raises(ValueError, match="--tensorboard: the tensorboard package is not inst"):
+    with pytest.raises(ValueError, match=r"^tensorboard: the tensorboard package is not inst"):
         resolve_log_dir("tb/x", run, installed=False)
-    with pytest.raises(ValueError, match="--tensorboard: needs a run folder"):
+    with pytest.raises(ValueError, match=r"^tensorboard: True logs into the run folder"):
         resolve_log_dir(True, None, installed=True)
 
 
@@ -79,7 +79,8 @@ def test_on_by_default_into_the_run_folder(tmp_path):
 
 def test_an_explicit_folder_and_a_resumed_run_log_each_iteration_once(tmp_path):
     pytest.importorskip("tensorboard")
-    from pgmm.trainer import Settings, replace_total_steps, train
+    from pgmm.settings import Settings
+    from pgmm.trainer import replace_total_steps, train
 
     run, board = tmp_path / "run", tmp_path / "tb"
     assert main(["train", *TOY, "--total-steps", "384", "--out", str(run),

@@ -20,7 +20,8 @@ from pgmm.config import (
     RunConfig,
 )
 from pgmm.runs import RunFolder
-from pgmm.trainer import Settings, train
+from pgmm.settings import Settings
+from pgmm.trainer import train
 from pgmm.workbench import TrainingDivergedError
 
 TINY_PPO = PPOConfig(steps_per_task=64, num_envs=2, update_epochs=2, num_minibatches=2)
@@ -75,7 +76,7 @@ def test_pg_meta_morl_iteration_cost_is_d_plus_n_rollouts():
 
 
 def test_budget_smaller_than_one_iteration_is_refused():
-    with pytest.raises(ValueError, match="--total-steps: 100 is less than one iteration"):
+    with pytest.raises(ValueError, match=r"^total_steps: 100 is less than one iteration"):
         train(settings("ra", total_steps=100), None, progress="none")
 
 
@@ -238,7 +239,7 @@ def test_augment_estimate_evaluate_measures_every_augmented_policy():
 def test_meta_morl_refuses_a_budget_without_room_for_its_meta_phase():
     s = Settings("meta-morl", RunConfig(env_id="mo-ToyPointMass-v0", total_steps=300), TINY_PPO,
                  MetaMORLConfig(num_tasks=3, finetune_tasks=3, finetune_fraction=0.5))  # fmt: skip
-    with pytest.raises(ValueError, match="meta phase of meta-morl"):
+    with pytest.raises(ValueError, match=r"^total_steps: the meta phase of meta-morl"):
         train(s, None, progress="none")
 
 

@@ -188,6 +188,6 @@ def test_more_threads_than_any_node_has_is_refused(ray_cluster, tmp_path):
     assert done.returncode == 2, done.stderr
     assert (
         "pgmm bench: error: --threads: each run asks for 3 CPUs, more than the largest node "
-        "of the cluster has (2); lower --threads"
+        "of the cluster has (2)"
     ) in done.stderr
     assert "Traceback" not in done.stderr

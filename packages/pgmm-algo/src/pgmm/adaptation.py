@@ -25,6 +25,7 @@ from pgmm.config import PPOConfig, RunConfig
 from pgmm.envs import env_dims
 from pgmm.nets import StackedPolicy
 from pgmm.runs import RunFolder, RunFolderError
+from pgmm.settings import Settings
 from pgmm.workbench import Workbench
 
 
@@ -126,12 +127,6 @@ def adapt(
         bench.close()
 
 
-def _run_settings(run: RunFolder) -> Any:
-    from pgmm.trainer import Settings
-
-    return Settings.from_dict(run.config())
-
-
 def adapt_run(
     run: RunFolder,
     preferences: Any,
@@ -142,7 +137,7 @@ def adapt_run(
     threads: int | None = None,
 ) -> AdaptationResult:
     """:func:`adapt` from a run folder's meta-policy (``init='meta'``) or from scratch."""
-    settings = _run_settings(run)
+    settings = Settings.from_dict(run.config())
     if init not in ("meta", "random"):
         raise ValueError(f"init: expected 'meta' or 'random', got {init!r}")
     state = None
@@ -168,7 +163,7 @@ def adapt_run(
 
 def evaluate_run(run: RunFolder, *, episodes: int = 1, seed: int = 0) -> ParetoArchive:
     """Re-measure every archived policy of a run; returns the archive of the new measurements."""
-    settings = _run_settings(run)
+    settings = Settings.from_dict(run.config())
     record = run.load_archive()
     states = run.load_policies().get("archive", [])
     archive = restore_archive(record, states)

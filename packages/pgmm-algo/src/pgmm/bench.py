@@ -42,12 +42,13 @@ from typing import Any, TextIO
 import numpy as np
 
 import mo_metrics
-from pgmm import protocol
+from pgmm import plotting, protocol
+from pgmm.algorithms import algorithm, algorithm_label
 from pgmm.config import config_to_dict
 from pgmm.envs import available_cpus, env_dims
 from pgmm.executors import DONE_FILE, GridError, GridProgress, GridRun, recorded_steps, run_local
 from pgmm.runs import POLICIES_FILE, RunFolder, atomic_write_text
-from pgmm.trainer import Settings, algorithm_spec, settings_from_tables
+from pgmm.settings import Settings, settings_from_tables
 
 ADAPTATION_FILE = "adaptation.json"  # a pg-meta-morl run's Fig. 5 curves, once computed
 
@@ -57,15 +58,6 @@ RAY_THREADS = 1
 """CPUs (physics threads) a Ray task asks for without ``--threads``: one, so that a node of C
 CPUs trains C runs at once. A second physics thread made a run at most a few percent faster
 here, and HalfCheetah slower (see the README), while it halves the runs a node holds."""
-
-ALGORITHM_LABELS = {
-    "ra": "RA",
-    "moead": "MOEA/D",
-    "meta-morl": "Meta-MORL",
-    "pgmorl": "PGMORL",
-    "nsga2": "NSGA-II",
-    "pg-meta-morl": "PG-Meta-MORL",
-}
 
 
 @dataclass(frozen=True)
@@ -126,21 +118,21 @@ def make_plan(
     env_list = tuple(envs) if envs else (base.envs if base else ("mo-HalfCheetah-v2",))
     algo_list = tuple(algos) if algos else (base.algos if base else protocol.TABLE_I_ALGOS)
     for algo in algo_list:
-        algorithm_spec(algo)
+        algorithm(algo, argument="algos")
     from pgmm.envs import check_env_id
 
     for env in env_list:
-        check_env_id(env)
+        check_env_id(env, argument="envs")
     n_seeds = seeds if seeds is not None else (base.seeds if base else 5)
     if n_seeds <= 0:
-        raise ValueError(f"--seeds: expected a positive number, got {n_seeds}")
+        raise ValueError(f"seeds: expected a positive number, got {n_seeds}")
     run = dict(run_overrides or {})
     if total_steps is not None:
         if total_steps <= 0:
-            raise ValueError(f"--total-steps: expected a positive number, got {total_steps}")
+            raise ValueError(f"total_steps: expected a positive number, got {total_steps}")
         run["total_steps"] = int(total_steps)
     elif base is None:
-        raise ValueError("--total-steps: required without --preset")
+        raise ValueError("total_steps: required without a preset")
     plan = BenchPlan(
         envs=env_list,
         algos=algo_list,
@@ -185,7 +177,7 @@ def grid_runs(
                     stored = RunFolder.open(folder).config()
                     if _comparable(stored) != _comparable(record):
                         raise ValueError(
-                            f"--out: {folder} holds a run with other settings than this "
+                            f"out: {folder} holds a run with other settings than this "
                             "benchmark's; use another --out (or delete that folder)"
                         )
                     done_steps = recorded_steps(folder)
@@ -248,15 +240,15 @@ def run_grid(
     ``progress_stream`` gets the grid's status line (``True``: standard error; ``False``: none).
     """
     if backend not in BACKENDS:
-        raise ValueError(f"--backend: expected one of {list(BACKENDS)}, got {backend!r}")
+        raise ValueError(f"backend: expected one of {list(BACKENDS)}, got {backend!r}")
     if jobs <= 0:
-        raise ValueError(f"--jobs: expected a positive number, got {jobs}")
+        raise ValueError(f"jobs: expected a positive number, got {jobs}")
     if threads is not None and threads <= 0:
-        raise ValueError(f"--threads: expected a positive number, got {threads}")
+        raise ValueError(f"threads: expected a positive number, got {threads}")
     if backend == "local" and address is not None:
-        raise ValueError("--address: only with --backend ray")
+        raise ValueError("address: only with the 'ray' backend")
     if backend == "ray" and jobs != 1:
-        raise ValueError("--jobs: only with --backend local (Ray runs as many as fit)")
+        raise ValueError("jobs: only with the 'local' backend (Ray runs as many as fit)")
     if threads is None:
         threads = RAY_THREADS if backend == "ray" else _local_threads(jobs)
     if backend == "ray":
@@ -373,7 +365,7 @@ def build_table(
     plan: BenchPlan, stats: dict[tuple[str, str, str], CellStats]
 ) -> tuple[str, list[dict[str, Any]]]:
     """The Table I layout as Markdown, plus the same content as CSV rows."""
-    labels = [ALGORITHM_LABELS.get(a, a) for a in plan.algos]
+    labels = [algorithm_label(a) for a in plan.algos]
     lines = [
         "Hypervolume H (reference point: the origin) and sparsity S of the final Pareto archive; "
         "objective vectors with a negative entry are left out of the front (as PGMORL). "
@@ -494,51 +486,17 @@ def _front_of_runs(folders: Sequence[Path], positive_only: bool) -> np.ndarray:
 
 
 def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
-    """Fig. 4: one PNG per environment with every algorithm's non-dominated objective vectors."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """Fig. 4: ``fronts_<env>.png`` per environment, every algorithm's non-dominated vectors."""
     written = []
     for env in plan.envs:
         fronts = {
-            algo: _front_of_runs([plan.run_dir(out, env, algo, s) for s in plan.seeds], True)
+            algorithm_label(algo): _front_of_runs(
+                [plan.run_dir(out, env, algo, s) for s in plan.seeds], True
+            )
             for algo in plan.algos
         }
-        m = next((f.shape[1] for f in fronts.values() if f.size), 2)
-        fig = plt.figure(figsize=(6, 5))
-        ax = fig.add_subplot(111, projection="3d") if m == 3 else fig.add_subplot(111)
-        plotted = 0
-        for algo, front in fronts.items():
-            if not front.size:
-                continue
-            plotted += 1
-            label = ALGORITHM_LABELS.get(algo, algo)
-            if m == 3:
-                ax.scatter(front[:, 0], front[:, 1], front[:, 2], s=10, label=label)
-            else:
-                ax.scatter(front[:, 0], front[:, 1], s=12, label=label)
-        names = env_dims(env).objective_names
-        ax.set_xlabel(names[0])
-        ax.set_ylabel(names[1])
-        if m == 3:
-            ax.set_zlabel(names[2])
-        ax.set_title(f"{env}: non-dominated objective vectors")
-        if plotted:
-            ax.legend()
-        else:
-            ax.text(
-                0.5,
-                0.5,
-                "no non-negative objective vectors yet",
-                ha="center",
-                transform=ax.transAxes,
-            )
         path = out / f"fronts_{env}.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        plotting.plot_fronts(fronts, env_dims(env).objective_names, env, path)
         written.append(path)
     return written
 
@@ -559,7 +517,7 @@ def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
     ]
     if not seeds:
         raise ValueError(
-            f"--adaptation: needs a finished pg-meta-morl run for {env} in "
+            f"adaptation: needs a finished pg-meta-morl run for {env} in "
             f"{plan.run_dir(out, env, 'pg-meta-morl', 0).parent}"
         )
     per_seed: dict[str, list[list[float]]] = {"meta-policy": [], "random": []}
@@ -592,7 +550,7 @@ def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
         used.append(seed)
     if not per_seed["meta-policy"]:
         raise ValueError(
-            f"--adaptation: no run of {env} has its policies or its {ADAPTATION_FILE} for "
+            f"adaptation: no run of {env} has its policies or its {ADAPTATION_FILE} for "
             f"{plan.adaptation_preferences} preferences x {plan.adaptation_iterations} iterations"
         )
     curves: dict[str, Any] = {"seeds": used}
@@ -633,30 +591,6 @@ def _positive_hv(points: np.ndarray) -> float:
     return float(mo_metrics.hypervolume(kept, np.zeros(points.shape[1]))) if len(kept) else 0.0
 
 
-def plot_adaptation(curves: dict[str, Any], path: Path, env: str) -> Path:
-    """Fig. 5: mean HV over seeds per adaptation iteration, a band of ± one std."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for label in ("meta-policy", "random"):
-        mean = np.asarray(curves[label]["mean"])
-        std = np.asarray(curves[label]["std"])
-        steps = np.arange(len(mean))
-        ax.plot(steps, mean, marker="o", ms=3, label=f"init: {label}")
-        ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
-    ax.set_xlabel("adaptation iteration")
-    ax.set_ylabel("hypervolume of the adapted policies")
-    ax.set_title(f"{env}: adapting to new preferences ({len(curves['seeds'])} seeds)")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def run_bench(
     plan: BenchPlan,
     out: str | Path,
@@ -676,7 +610,7 @@ def run_bench(
     """
     out = Path(out)
     if table_only and not out.is_dir():
-        raise ValueError(f"--out: {out} is not a benchmark folder")
+        raise ValueError(f"out: {out} is not a benchmark folder")
     if not table_only:
         log(grid_summary(plan, out))
     out.mkdir(parents=True, exist_ok=True)
@@ -698,6 +632,6 @@ def run_bench(
     if adaptation:
         for env in plan.figure_envs():
             curves = adaptation_curves(plan, out, env)
-            plot_adaptation(curves, out / f"adaptation_{env}.png", env)
+            plotting.plot_adaptation(curves, env, out / f"adaptation_{env}.png")
             atomic_write_text(out / f"adaptation_{env}.md", adaptation_table(curves, env))
     return markdown

@@ -21,23 +21,17 @@ from typing import Any
 
 import numpy as np
 
+from pgmm._options import add_config_options, coerce, flag
 from pgmm.algorithms import algorithm_names, config_class
-from pgmm.config import (
-    PPOConfig,
-    RunConfig,
-    config_to_dict,
-    parse_field_text,
-)
+from pgmm.config import PPOConfig, RunConfig
 from pgmm.protocol import PRESETS, merge_tables, preset
+from pgmm.settings import Settings, settings_from_tables
 
 if typing.TYPE_CHECKING:
-    from pgmm.trainer import Settings
+    from pgmm.archive import ParetoArchive
 
 # torch, the physics and the learners are imported by the commands that use them, so that
 # `pgmm --help`, `pgmm train --help` and `pgmm envs` start in a fraction of a second.
-
-# `--env` is what users type; the config field is `env_id`.
-_ALIASES = {"env_id": ("--env", "--env-id")}
 
 
 class CLIError(Exception):
@@ -55,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"pgmm {args.command}: interrupted", file=sys.stderr)
         return 130
     except _user_errors() as exc:  # an except clause's classes are looked up on an exception
-        print(f"pgmm {args.command}: error: {exc}", file=sys.stderr)
+        print(f"pgmm {args.command}: error: {_as_typed(str(exc), args)}", file=sys.stderr)
         return 2
     except _divergence_error() as exc:
         print(f"pgmm {args.command}: training stopped: {exc}", file=sys.stderr)
@@ -63,6 +57,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     except _grid_error() as exc:
         print(f"pgmm {args.command}: {exc}", file=sys.stderr)
         return 1
+
+
+# Parsed names that are not options: a library error naming `run` means the RUN folder.
+_NOT_OPTIONS = ("command", "handler", "run")
+
+
+def _as_typed(message: str, args: argparse.Namespace) -> str:
+    """A library error's message, the argument it names shown as the option that set it.
+
+    The library names config fields and parameters (``total_steps: expected ...``); here the
+    user set them as options (``--total-steps``). Only what this command line set is renamed:
+    a field from the ``--config`` file keeps its name, the file's key.
+    """
+    name, sep, reason = message.partition(": ")
+    if not sep:
+        return message
+    given = {}
+    for key, value in vars(args).items():
+        if "." in key:  # a config field: present only when given (default=SUPPRESS)
+            field = key.split(".", 1)[1]
+            given[field] = "--no-" + flag(field)[2:] if value is False else flag(field)
+        elif key not in _NOT_OPTIONS and value is not None:
+            given[key] = "--" + key.replace("_", "-")
+    return f"{given[name]}: {reason}" if name in given else message
 
 
 def _user_errors() -> tuple[type[Exception], ...]:
@@ -147,7 +165,7 @@ def _build_parser(algo: str) -> argparse.ArgumentParser:
         ("algorithm", config_class(algo)),
     ):
         group = p.add_argument_group(f"[{section}] settings")
-        _add_config_options(group, cls, section)
+        add_config_options(group, cls, section)
     p.set_defaults(handler=_cmd_train)
 
     p = sub.add_parser("adapt", help="adapt a run's meta-policy to a new preference (few-shot)")
@@ -295,7 +313,6 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from pgmm.envs import reward_dim_of
     from pgmm.render import render_run, use_headless_gl
     from pgmm.runs import RunFolder
-    from pgmm.trainer import Settings
 
     use_headless_gl()
     run = RunFolder.open(args.run)
@@ -364,35 +381,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_config_options(group: Any, cls: type, section: str) -> None:
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        flags = _ALIASES.get(f.name, ("--" + f.name.replace("_", "-"),))
-        doc = f.metadata.get("doc", "")
-        default = f.default
-        shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
-        if hints[f.name] is bool:
-            group.add_argument(
-                *flags,
-                dest=f"{section}.{f.name}",
-                action=argparse.BooleanOptionalAction,
-                default=argparse.SUPPRESS,
-                help=f"{doc} (default: {shown})",
-            )
-        else:
-            group.add_argument(
-                *flags,
-                dest=f"{section}.{f.name}",
-                default=argparse.SUPPRESS,
-                metavar=f.name.upper(),
-                help=f"{doc} (default: {shown})",
-            )
-
-
 def _settings_from_args(args: argparse.Namespace) -> Settings:
     """Defaults < the preset (for the chosen env) < the --config file < command-line options."""
-    from pgmm.trainer import settings_from_tables
-
     algo = args.algo or "pg-meta-morl"
     toml: dict[str, dict[str, Any]] = {"run": {}, "ppo": {}, "algorithm": {}}
     if args.config is not None:
@@ -402,10 +392,7 @@ def _settings_from_args(args: argparse.Namespace) -> Settings:
     for key, value in vars(args).items():
         if "." in key:
             section, name = key.split(".", 1)
-            if isinstance(value, bool):
-                given[section][name] = value
-            else:
-                given[section][name] = parse_field_text(classes[section], name, value)
+            given[section][name] = coerce(classes[section], name, value)
     layers = [toml, given]
     if args.preset is not None:
         env_id = given["run"].get("env_id") or toml["run"].get("env_id") or RunConfig().env_id
@@ -432,7 +419,7 @@ def _read_toml(path: Path, tables: dict[str, dict[str, Any]]) -> dict[str, dict[
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from pgmm.runs import RunFolder
-    from pgmm.trainer import Settings, front_table, replace_total_steps, train
+    from pgmm.trainer import replace_total_steps, train
     from pgmm.workbench import env_kwargs
 
     progress = "log" if args.quiet else "bar"
@@ -440,7 +427,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         run = RunFolder.open(args.resume)
         settings = Settings.from_dict(run.config())
         changed = sorted(
-            "--" + key.split(".", 1)[1].replace("_", "-")
+            flag(key.split(".", 1)[1])
             for key in vars(args)
             if "." in key and key not in _RESUME_MAY_CHANGE
         )
@@ -453,10 +440,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
                 f"--total-steps and --threads may change (got {', '.join(given)})"
             )
         if hasattr(args, "run.total_steps"):
-            steps = parse_field_text(RunConfig, "total_steps", getattr(args, "run.total_steps"))
+            steps = coerce(RunConfig, "total_steps", getattr(args, "run.total_steps"))
             settings = replace_total_steps(settings, steps)
         if hasattr(args, "run.threads"):
-            threads = parse_field_text(RunConfig, "threads", getattr(args, "run.threads"))
+            threads = coerce(RunConfig, "threads", getattr(args, "run.threads"))
             settings = dataclasses.replace(
                 settings, run=dataclasses.replace(settings.run, threads=threads)
             )
@@ -492,7 +479,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         f"{result.eval_steps} evaluation steps"
     )
     print(f"Pareto front ({len(archive)} policies):")
-    print(front_table(archive, _objective_names(settings.run.env_id)))
+    print(_front_table(archive, _objective_names(settings.run.env_id)))
     print(
         f"hypervolume {archive.hypervolume(positive_only=positive):.6g}, "
         f"sparsity {archive.sparsity(positive_only=positive):.6g}"
@@ -545,7 +532,6 @@ def _parse_weights(text: str, reward_dim: int) -> np.ndarray:
 def _cmd_adapt(args: argparse.Namespace) -> int:
     from pgmm.adaptation import adapt_run
     from pgmm.runs import RunFolder
-    from pgmm.trainer import Settings
 
     if args.iterations <= 0:
         raise CLIError(f"--iterations: expected a positive number, got {args.iterations}")
@@ -584,7 +570,6 @@ def _cmd_adapt(args: argparse.Namespace) -> int:
 def _cmd_eval(args: argparse.Namespace) -> int:
     from pgmm.adaptation import evaluate_run
     from pgmm.runs import RunFolder
-    from pgmm.trainer import Settings, front_table
 
     if args.episodes <= 0:
         raise CLIError(f"--episodes: expected a positive number, got {args.episodes}")
@@ -593,7 +578,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     settings = Settings.from_dict(run.config())
     positive = settings.run.positive_front_only
     print(f"re-evaluated {len(archive)} non-dominated policies ({args.episodes} episode(s) each):")
-    print(front_table(archive, _objective_names(settings.run.env_id)))
+    print(_front_table(archive, _objective_names(settings.run.env_id)))
     print(
         f"hypervolume {archive.hypervolume(positive_only=positive):.6g}, "
         f"sparsity {archive.sparsity(positive_only=positive):.6g}"
@@ -621,10 +606,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     total = None
     if args.total_steps is not None:
-        total = parse_field_text(RunConfig, "total_steps", args.total_steps)
+        total = coerce(RunConfig, "total_steps", args.total_steps)
     ppo = {}
     if args.steps_per_task is not None:
-        ppo["steps_per_task"] = parse_field_text(PPOConfig, "steps_per_task", args.steps_per_task)
+        ppo["steps_per_task"] = coerce(PPOConfig, "steps_per_task", args.steps_per_task)
     run = {}
     if args.budget_includes_evaluation:
         run["budget_includes_evaluation"] = True
@@ -736,10 +721,52 @@ def _cmd_envs(args: argparse.Namespace) -> int:
         # Listing the envs compiles their models but never renders: spare mujoco's import of
         # an OpenGL context (this process ends after printing).
         os.environ["MUJOCO_GL"] = "disable"
-    from pgmm.envs import describe_envs
-
-    print(describe_envs())
+    print(_envs_table())
     return 0
 
 
-__all__ = ["config_to_dict", "main"]
+def _envs_table() -> str:
+    """The trainable environments: id, objectives, observation/action sizes, horizon."""
+    from pgmm.envs import env_dims, trainable_env_ids
+
+    rows = [("id", "objectives", "obs", "act", "max steps")]  # objectives: their names
+    for env_id in trainable_env_ids():
+        dims = env_dims(env_id)
+        horizon = dims.max_episode_steps
+        rows.append(
+            (
+                env_id,
+                ", ".join(dims.objective_names),
+                str(dims.obs_dim),
+                str(dims.act_dim),
+                "-" if horizon is None else str(horizon),
+            )
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows)
+
+
+def _front_table(archive: ParetoArchive, objective_names: Sequence[str] | None = None) -> str:
+    """A plain-text table of the archive: preference, objective vector, step found."""
+    m = archive.reward_dim
+    names = list(objective_names) if objective_names else [f"F{i + 1}" for i in range(m)]
+    header = ["#"] + [f"w{i + 1}" for i in range(m)] + names + ["step"]
+    rows = []
+    order = np.argsort(-archive.objectives[:, 0]) if len(archive) else []
+    for rank, idx in enumerate(order):
+        e = archive.entries[idx]
+        rows.append(
+            [str(rank)]
+            + [f"{w:.3f}" for w in e.preference]
+            + [f"{f:.2f}" for f in e.objectives]
+            + [str(e.step)]
+        )
+    widths = [
+        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)
+    ]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))]
+    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(lines)
+
+
+__all__ = ["main"]

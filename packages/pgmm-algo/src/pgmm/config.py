@@ -1,21 +1,22 @@
 """Typed configuration: the single source of defaults, their documentation and the CLI options.
 
-Every field carries its one-line doc in ``field(metadata={"doc": ...})``; the ``pgmm`` command line
-and the TOML loader are generated from these dataclasses, so a default changed here changes
-everywhere. Defaults follow the PGMORL reference setup (Xu et al., 2020, Appendix), which the
-PG-Meta-MORL paper adopts for all its algorithms ("we set all the shared hyperparameters to be the
-same").
+Every field carries its one-line doc in ``field(metadata={"doc": ...})`` and a type that says
+which values it takes (``Literal[...]`` for a choice); the ``pgmm`` command line and the TOML
+loader are generated from these dataclasses (:mod:`pgmm._options`), so a default changed here
+changes everywhere. Defaults follow the PGMORL reference setup (Xu et al., 2020, Appendix),
+which the PG-Meta-MORL paper adopts for all its algorithms ("we set all the shared
+hyperparameters to be the same").
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
+import functools
 import math
+import numbers
 import typing
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 T = TypeVar("T")
 
@@ -79,19 +80,18 @@ class PPOConfig:
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "steps_per_task", "update_epochs", "num_minibatches")
-        _check_positive(self, "learning_rate", "clip_coef", "max_grad_norm", "torch_threads")
+        _check_ints(self, "steps_per_task", "update_epochs", "num_minibatches", "torch_threads")
+        _check_ints(self, "num_envs")
+        _check_positive(self, "learning_rate", "clip_coef", "max_grad_norm")
         _check_positive(self, "adam_eps", "obs_clip", "reward_clip")
         for name in ("value_coef", "entropy_coef"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: expected a value >= 0, got {getattr(self, name)!r}")
-        if self.num_envs is not None:
-            _check_positive(self, "num_envs")
-            if self.steps_per_task % self.num_envs:
-                raise ValueError(
-                    f"steps_per_task: expected a multiple of num_envs={self.num_envs}, "
-                    f"got {self.steps_per_task}"
-                )
+        if self.num_envs is not None and self.steps_per_task % self.num_envs:
+            raise ValueError(
+                f"steps_per_task: expected a multiple of num_envs={self.num_envs}, "
+                f"got {self.steps_per_task}"
+            )
         if self.steps_per_task // self.num_minibatches < 2:
             raise ValueError(
                 f"num_minibatches: expected at most steps_per_task / 2 = "
@@ -131,11 +131,61 @@ class PPOConfig:
         return dataclasses.replace(self, num_envs=1)
 
 
-def _check_positive(obj: Any, *names: str) -> None:
+_type_hints = functools.cache(typing.get_type_hints)
+
+
+def field_types(cls: type) -> dict[str, Any]:
+    """Map each field of a config dataclass to its type (``int``, ``int | None``, ...)."""
+    return dict(_type_hints(cls))
+
+
+def field_choices(cls: type) -> dict[str, tuple[str, ...]]:
+    """Map each choice field (typed ``Literal[...]``) of a config dataclass to its choices."""
+    return {
+        name: typing.get_args(kind)
+        for name, kind in _type_hints(cls).items()
+        if typing.get_origin(kind) is Literal
+    }
+
+
+def _is_optional(cls: type, name: str) -> bool:
+    return type(None) in typing.get_args(_type_hints(cls)[name])
+
+
+def _check_ints(config: object, *names: str, minimum: int = 1) -> None:
+    """Each field of ``names`` holds a whole number >= ``minimum``, or None if its type allows."""
     for name in names:
-        value = getattr(obj, name)
-        if not value > 0:
-            raise ValueError(f"{name}: expected a positive value, got {value!r}")
+        value = getattr(config, name)
+        optional = _is_optional(type(config), name)
+        if value is None and optional:
+            continue
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+            wanted = {0: "a non-negative integer", 1: "a positive integer"}.get(
+                minimum, f"an integer >= {minimum}"
+            )
+            raise ValueError(
+                f"{name}: expected {wanted}{' or None' if optional else ''}, got {value!r}"
+            )
+
+
+def _check_positive(config: object, *names: str, finite: bool = False) -> None:
+    """Each field of ``names`` holds a number > 0 (and finite with ``finite``)."""
+    for name in names:
+        value = getattr(config, name)
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
+            raise ValueError(f"{name}: expected a positive number, got {value!r}")
+        if finite and not math.isfinite(value):
+            raise ValueError(f"{name}: expected a finite positive number, got {value!r}")
+
+
+def _check_choices(config: object) -> None:
+    """Each choice field holds one of the values its ``Literal`` type lists."""
+    for name, choices in field_choices(type(config)).items():
+        value = getattr(config, name)
+        if value not in choices:
+            quoted = [repr(c) for c in choices]
+            wanted = " or ".join(quoted) if len(quoted) <= 2 else "one of " + ", ".join(quoted)
+            raise ValueError(f"{name}: expected {wanted}, got {value!r}")
 
 
 def default_num_tasks(reward_dim: int) -> int:
@@ -167,6 +217,14 @@ def field_docs(cls: type) -> dict[str, str]:
     return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls)}
 
 
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a config dataclass (tuples become lists)."""
+    return {
+        f.name: list(v) if isinstance(v := getattr(config, f.name), tuple) else v
+        for f in dataclasses.fields(config)
+    }
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """What to train on, for how long, and how objective vectors are measured."""
@@ -193,7 +251,7 @@ class RunConfig:
         default=1,
         metadata=_doc("deterministic evaluation episodes per policy when measuring F(π)"),
     )
-    objective_estimate: str = field(
+    objective_estimate: Literal["evaluate", "rollout"] = field(
         default="evaluate",
         metadata=_doc(
             "how F(π) is measured: 'evaluate' (deterministic episodes, raw undiscounted returns, "
@@ -224,16 +282,9 @@ class RunConfig:
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "total_steps", "eval_episodes")
-        if self.threads is not None:
-            _check_positive(self, "threads")
-        if self.seed < 0:
-            raise ValueError(f"seed: expected a non-negative integer, got {self.seed}")
-        if self.objective_estimate not in ("evaluate", "rollout"):
-            raise ValueError(
-                "objective_estimate: expected 'evaluate' or 'rollout', "
-                f"got {self.objective_estimate!r}"
-            )
+        _check_ints(self, "total_steps", "eval_episodes", "threads")
+        _check_ints(self, "seed", minimum=0)
+        _check_choices(self)
 
 
 @dataclass(frozen=True)
@@ -257,7 +308,7 @@ class PGMetaMORLConfig:
             "passes over D_i for each Algorithm 3 step (one gradient 'step' of the paper)"
         ),
     )
-    augment_estimate: str = field(
+    augment_estimate: Literal["surrogate", "evaluate"] = field(
         default="surrogate",
         metadata=_doc(
             "F of Algorithm 3's policies: 'surrogate' (importance-weighted advantages on D_i, "
@@ -278,7 +329,7 @@ class PGMetaMORLConfig:
         default=3,
         metadata=_doc("iterations of R the improvement model is fitted on (recent ones)"),
     )
-    prediction_data: str = field(
+    prediction_data: Literal["all", "adaptation"] = field(
         default="all",
         metadata=_doc(
             "tuples of R the model Δ is fitted on: 'all' (adaptations from θ and Algorithm 3's "
@@ -288,29 +339,17 @@ class PGMetaMORLConfig:
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "adaptation_updates", "augment_epochs")
-        _check_positive(self, "meta_updates", "candidates", "prediction_window")
-        _check_optional_positive_int(self, "num_tasks")
+        _check_ints(self, "num_tasks", "adaptation_updates", "augment_epochs", "meta_updates")
+        _check_ints(self, "candidates", "prediction_window")
+        _check_ints(self, "augment_preferences", minimum=0)
+        _check_choices(self)
         if self.num_tasks is not None and self.num_tasks > 2 * self.candidates:
             raise ValueError(
                 f"num_tasks: expected at most 2 x candidates = {2 * self.candidates} "
                 f"(Algorithm 4 picks distinct candidates), got {self.num_tasks}"
             )
-        if self.augment_preferences < 0:
-            raise ValueError(
-                f"augment_preferences: expected 0 or more, got {self.augment_preferences}"
-            )
         if not 0.0 <= self.eta <= 1.0:
             raise ValueError(f"eta: expected a value in [0, 1] (the paper's range), got {self.eta}")
-        if self.augment_estimate not in ("surrogate", "evaluate"):
-            raise ValueError(
-                "augment_estimate: expected 'surrogate' or 'evaluate', "
-                f"got {self.augment_estimate!r}"
-            )
-        if self.prediction_data not in ("all", "adaptation"):
-            raise ValueError(
-                f"prediction_data: expected 'all' or 'adaptation', got {self.prediction_data!r}"
-            )
 
     def resolved(self, reward_dim: int) -> PGMetaMORLConfig:
         """This config with ``num_tasks`` set for ``reward_dim`` objectives if it is None."""
@@ -362,7 +401,7 @@ class PGMORLConfig:
             "three, in raw units)"
         ),
     )
-    metric_units: str = field(
+    metric_units: Literal["raw", "normalised"] = field(
         default="raw",
         metadata=_doc(
             "units of H - η·S: 'raw' returns (PGMORL) or 'normalised' (dimensionless, as "
@@ -379,27 +418,13 @@ class PGMORLConfig:
     )
 
     def __post_init__(self) -> None:
-        for name in ("warmup_steps", "update_steps", "buffer_size", "candidate_divisions"):
-            _check_positive_int(self, name)
-        for name in ("num_tasks", "num_buffers"):
-            if getattr(self, name) is not None:
-                _check_positive_int(self, name)
-        if self.num_buffers is not None and self.num_buffers < 2:
-            raise ValueError(f"num_buffers: expected at least 2 or None, got {self.num_buffers}")
-        if self.weight_candidates < 2:
-            raise ValueError(
-                f"weight_candidates: expected at least 2, got {self.weight_candidates}"
-            )
+        _check_ints(self, "num_tasks", "warmup_steps", "update_steps", "buffer_size")
+        _check_ints(self, "candidate_divisions")
+        _check_ints(self, "num_buffers", "weight_candidates", minimum=2)
         if self.eta is not None and not (math.isfinite(self.eta) and self.eta >= 0):
             raise ValueError(f"eta: expected a finite value >= 0 or None, got {self.eta}")
-        if self.metric_units not in ("raw", "normalised"):
-            raise ValueError(
-                f"metric_units: expected 'raw' or 'normalised', got {self.metric_units!r}"
-            )
-        for name in ("neighbourhood_threshold", "neighbourhood_sigma"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: expected a positive value, got {value}")
+        _check_choices(self)
+        _check_positive(self, "neighbourhood_threshold", "neighbourhood_sigma", finite=True)
 
     def resolved(self, reward_dim: int) -> PGMORLConfig:
         """This config with every ``None`` replaced by PGMORL's value for ``reward_dim``."""
@@ -411,17 +436,6 @@ class PGMORLConfig:
             num_buffers=self.num_buffers if self.num_buffers is not None else (100 if two else 20),
             eta=self.eta if self.eta is not None else (1.0 if two else 1e6),
         )
-
-
-def _check_positive_int(obj: Any, name: str) -> None:
-    value = getattr(obj, name)
-    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
-
-
-def _check_optional_positive_int(obj: Any, name: str) -> None:
-    if getattr(obj, name) is not None:
-        _check_positive_int(obj, name)
 
 
 @dataclass(frozen=True)
@@ -442,8 +456,7 @@ class NSGA2Config:
     )
 
     def __post_init__(self) -> None:
-        _check_positive_int(self, "refine_steps")
-        _check_optional_positive_int(self, "population_size")
+        _check_ints(self, "population_size", "refine_steps")
         if not (math.isfinite(self.mutation_scale) and self.mutation_scale >= 0):
             raise ValueError(
                 f"mutation_scale: expected a finite value >= 0, got {self.mutation_scale}"
@@ -452,127 +465,6 @@ class NSGA2Config:
     def resolved(self, reward_dim: int) -> NSGA2Config:
         """This config with ``population_size`` set for ``reward_dim`` objectives if None."""
         return _resolve_tasks(self, reward_dim, "population_size")
-
-
-# --- turning text (CLI options, TOML values) into typed config fields -------------------------
-
-
-def _field_types(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
-def parse_field_text(cls: type, name: str, text: str) -> Any:
-    """Parse the command-line text of field ``name`` of ``cls`` into its declared type.
-
-    Integers accept scientific notation (``5e6``) as long as the value is whole; tuples are
-    comma-separated; ``none`` clears an optional field.
-    """
-    kind = _field_types(cls)[name]
-    option = "--" + name.replace("_", "-")
-    args = typing.get_args(kind)
-    if type(None) in args:
-        if text.strip().lower() in ("none", ""):
-            return None
-        kind = next(a for a in args if a is not type(None))
-    try:
-        return _parse_as(kind, text)
-    except ValueError as exc:
-        raise ValueError(f"{option}: {exc}") from None
-
-
-def _parse_as(kind: Any, text: str) -> Any:
-    origin = typing.get_origin(kind)
-    if origin is tuple:
-        (item, _ellipsis) = typing.get_args(kind)
-        parts = [p for p in text.replace(" ", "").split(",") if p]
-        return tuple(_parse_as(item, p) for p in parts)
-    if kind is bool:
-        lowered = text.strip().lower()
-        if lowered in ("1", "true", "yes", "on"):
-            return True
-        if lowered in ("0", "false", "no", "off"):
-            return False
-        raise ValueError(f"expected true or false, got {text!r}")
-    if kind is int:
-        return _whole_number(text)
-    if kind is float:
-        try:
-            return float(text)
-        except ValueError:
-            raise ValueError(f"expected a number, got {text!r}") from None
-    return str(text)
-
-
-def _whole_number(value: Any) -> int:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"expected a whole number, got {value!r}") from None
-    if not number.is_integer():
-        raise ValueError(f"expected a whole number, got {value!r}")
-    return int(number)
-
-
-def coerce_field_value(cls: type, name: str, value: Any) -> Any:
-    """Check and convert a TOML/JSON value for field ``name`` of ``cls``."""
-    if isinstance(value, str):
-        return parse_field_text(cls, name, value)
-    kind = _field_types(cls)[name]
-    args = typing.get_args(kind)
-    if value is None:
-        if type(None) in args:
-            return None
-        raise ValueError(f"{name}: expected a value, got nothing")
-    if type(None) in args:
-        kind = next(a for a in args if a is not type(None))
-    if typing.get_origin(kind) is tuple:
-        if not isinstance(value, list | tuple):
-            raise ValueError(f"{name}: expected a list, got {value!r}")
-        return tuple(coerce_field_value_item(typing.get_args(kind)[0], name, v) for v in value)
-    return coerce_field_value_item(kind, name, value)
-
-
-def coerce_field_value_item(kind: Any, name: str, value: Any) -> Any:
-    if kind is bool:
-        if not isinstance(value, bool):
-            raise ValueError(f"{name}: expected true or false, got {value!r}")
-        return value
-    if kind is int:
-        if isinstance(value, bool):
-            raise ValueError(f"{name}: expected a whole number, got {value!r}")
-        try:
-            return _whole_number(value)
-        except ValueError as exc:
-            raise ValueError(f"{name}: {exc}") from None
-    if kind is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ValueError(f"{name}: expected a number, got {value!r}")
-        return float(value)
-    if not isinstance(value, str):
-        raise ValueError(f"{name}: expected text, got {value!r}")
-    return value
-
-
-def config_from_mapping(cls: type[T], values: Mapping[str, Any], *, where: str) -> T:
-    """Build ``cls`` from a mapping (a TOML table, a saved config), rejecting unknown keys."""
-    known = {f.name for f in dataclasses.fields(cls)}
-    kwargs = {}
-    for key, value in values.items():
-        name = key.replace("-", "_")
-        if name not in known:
-            close = difflib.get_close_matches(name, known, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ValueError(f"{where}: unknown setting {key!r}{hint}")
-        kwargs[name] = coerce_field_value(cls, name, value)
-    return cls(**kwargs)
-
-
-def config_to_dict(config: Any) -> dict[str, Any]:
-    """A JSON-ready dict of a config dataclass (tuples become lists)."""
-    return {
-        f.name: list(v) if isinstance(v := getattr(config, f.name), tuple) else v
-        for f in dataclasses.fields(config)
-    }
 
 
 @dataclass(frozen=True)
@@ -584,7 +476,7 @@ class RAConfig:
     )
 
     def __post_init__(self) -> None:
-        _check_optional_positive_int(self, "num_tasks")
+        _check_ints(self, "num_tasks")
 
     def resolved(self, reward_dim: int) -> RAConfig:
         """This config with ``num_tasks`` set for ``reward_dim`` objectives if it is None."""
@@ -604,24 +496,19 @@ class MOEADConfig:
     share_interval: int = field(
         default=5, metadata=_doc("iterations between two rounds of solution sharing")
     )
-    scalarisation: str = field(
+    scalarisation: Literal["weighted-sum", "tchebycheff"] = field(
         default="weighted-sum",
         metadata=_doc("sub-problem objective: 'weighted-sum' or 'tchebycheff'"),
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "neighbourhood", "share_interval")
-        _check_optional_positive_int(self, "num_tasks")
+        _check_ints(self, "num_tasks", "neighbourhood", "share_interval")
         if self.num_tasks is not None and self.neighbourhood > self.num_tasks:
             raise ValueError(
                 f"neighbourhood: expected at most num_tasks={self.num_tasks}, "
                 f"got {self.neighbourhood}"
             )
-        if self.scalarisation not in ("weighted-sum", "tchebycheff"):
-            raise ValueError(
-                "scalarisation: expected 'weighted-sum' or 'tchebycheff', "
-                f"got {self.scalarisation!r}"
-            )
+        _check_choices(self)
 
     def resolved(self, reward_dim: int) -> MOEADConfig:
         """This config with ``num_tasks`` set for ``reward_dim`` objectives if it is None."""
@@ -650,9 +537,7 @@ class MetaMORLConfig:
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, "adaptation_updates", "meta_updates")
-        _check_optional_positive_int(self, "num_tasks")
-        _check_optional_positive_int(self, "finetune_tasks")
+        _check_ints(self, "num_tasks", "adaptation_updates", "meta_updates", "finetune_tasks")
         if not 0.0 <= self.finetune_fraction < 1.0:
             raise ValueError(
                 f"finetune_fraction: expected a value in [0, 1), got {self.finetune_fraction}"
@@ -661,3 +546,9 @@ class MetaMORLConfig:
     def resolved(self, reward_dim: int) -> MetaMORLConfig:
         """This config with ``num_tasks`` and ``finetune_tasks`` set for ``reward_dim`` if None."""
         return _resolve_tasks(self, reward_dim, "num_tasks", "finetune_tasks")
+
+
+AlgorithmConfig = (
+    PGMetaMORLConfig | RAConfig | MOEADConfig | MetaMORLConfig | PGMORLConfig | NSGA2Config
+)
+"""The config of any registered algorithm (:mod:`pgmm.algorithms`)."""

@@ -21,8 +21,8 @@ def trainable_env_ids() -> list[str]:
     )
 
 
-def check_env_id(env_id: str) -> None:
-    """Raise ``ValueError`` naming ``--env`` if pgmm cannot train on ``env_id``; suggest ids."""
+def check_env_id(env_id: str, *, argument: str = "env_id") -> None:
+    """Raise ``ValueError`` naming ``argument`` if pgmm cannot train on ``env_id``; suggest ids."""
     known = trainable_env_ids()
     spec = gymnasium.registry.get(env_id)
     if spec is not None and spec.vector_entry_point is not None:
@@ -31,10 +31,10 @@ def check_env_id(env_id: str) -> None:
     hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     if spec is not None:
         raise ValueError(
-            f"--env: {env_id!r} has no batched vector entry point, which pgmm needs{hint} "
+            f"{argument}: {env_id!r} has no batched vector entry point, which pgmm needs{hint} "
             "(`pgmm envs` lists the ones it can train on)"
         )
-    raise ValueError(f"--env: unknown environment {env_id!r}{hint} (`pgmm envs` lists them)")
+    raise ValueError(f"{argument}: unknown environment {env_id!r}{hint} (`pgmm envs` lists them)")
 
 
 @dataclass(frozen=True)
@@ -92,22 +92,3 @@ def physics_threads(threads: int | None, copies: int) -> int:
 def reward_dim_of(env_id: str) -> int:
     """Number of objectives of ``env_id``."""
     return env_dims(env_id).reward_dim
-
-
-def describe_envs() -> str:
-    """A table of the trainable environments: id, objectives, observation/action sizes, horizon."""
-    rows = [("id", "objectives", "obs", "act", "max steps")]  # objectives: their names
-    for env_id in trainable_env_ids():
-        dims = env_dims(env_id)
-        horizon = dims.max_episode_steps
-        rows.append(
-            (
-                env_id,
-                ", ".join(dims.objective_names),
-                str(dims.obs_dim),
-                str(dims.act_dim),
-                "-" if horizon is None else str(horizon),
-            )
-        )
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows)

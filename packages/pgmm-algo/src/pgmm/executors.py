@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from pgmm.runs import CHECKPOINT_FILE, CONFIG_FILE, RunFolder, atomic_write_text
+from pgmm.settings import Settings
 
 DONE_FILE = "done.json"
 
@@ -37,7 +38,7 @@ class GridRun:
     algo: str
     seed: int
     record: dict[str, Any]
-    """The run's settings (:meth:`pgmm.trainer.Settings.to_dict`)."""
+    """The run's settings (:meth:`pgmm.settings.Settings.to_dict`)."""
     rel: str
     """Its folder relative to the benchmark folder: ``runs/<env>/<algo>/s<seed>``."""
     budget: int
@@ -82,7 +83,7 @@ def run_cell(
     and evaluation steps, and ``resumed_from_steps``, the learning steps the folder held when
     this call started (0 for a run trained in one go).
     """
-    from pgmm.trainer import Settings, train
+    from pgmm.trainer import train
 
     settings = Settings.from_dict(record)
     path = Path(folder)

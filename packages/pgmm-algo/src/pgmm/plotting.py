@@ -1,5 +1,5 @@
-"""Figures: ``pgmm plot`` (the front and HV / sparsity over env steps, as a PNG) and the figures
-``pgmm report`` embeds."""
+"""Every figure pgmm draws: ``pgmm plot`` (the front and HV / sparsity over env steps, as a PNG),
+the figures ``pgmm report`` embeds and those of ``pgmm bench`` (Fig. 4 and Fig. 5)."""
 
 from __future__ import annotations
 
@@ -284,3 +284,73 @@ def fronts_figure(fronts: Mapping[str, Any], names: Sequence[str], title: str) -
     fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+# --- figures of `pgmm bench` ----------------------------------------------------------------------
+
+
+def plot_fronts(
+    fronts: Mapping[str, Any], names: Sequence[str], env_id: str, out: str | Path
+) -> Path:
+    """Fig. 4: the non-dominated objective vectors of each algorithm, one colour each, as a PNG.
+
+    ``fronts`` maps an algorithm's label to its ``(n, m)`` points (empty: not drawn); three
+    objectives are drawn in 3-D.
+    """
+    plt = _pyplot()
+    m = next((f.shape[1] for f in fronts.values() if f.size), 2)
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(111, projection="3d") if m == 3 else fig.add_subplot(111)
+    plotted = 0
+    for label, front in fronts.items():
+        if not front.size:
+            continue
+        plotted += 1
+        if m == 3:
+            ax.scatter(front[:, 0], front[:, 1], front[:, 2], s=10, label=label)
+        else:
+            ax.scatter(front[:, 0], front[:, 1], s=12, label=label)
+    ax.set_xlabel(names[0])
+    ax.set_ylabel(names[1])
+    if m == 3:
+        ax.set_zlabel(names[2])
+    ax.set_title(f"{env_id}: non-dominated objective vectors")
+    if plotted:
+        ax.legend()
+    else:
+        ax.text(
+            0.5,
+            0.5,
+            "no non-negative objective vectors yet",
+            ha="center",
+            transform=ax.transAxes,
+        )
+    out = Path(out)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_adaptation(curves: Mapping[str, Any], env_id: str, out: str | Path) -> Path:
+    """Fig. 5: mean HV over seeds per adaptation iteration, a band of ± one std, as a PNG.
+
+    ``curves`` is what :func:`pgmm.bench.adaptation_curves` returns.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label in ("meta-policy", "random"):
+        mean = np.asarray(curves[label]["mean"])
+        std = np.asarray(curves[label]["std"])
+        steps = np.arange(len(mean))
+        ax.plot(steps, mean, marker="o", ms=3, label=f"init: {label}")
+        ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+    ax.set_xlabel("adaptation iteration")
+    ax.set_ylabel("hypervolume of the adapted policies")
+    ax.set_title(f"{env_id}: adapting to new preferences ({len(curves['seeds'])} seeds)")
+    ax.legend()
+    out = Path(out)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

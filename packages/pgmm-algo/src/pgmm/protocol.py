@@ -185,10 +185,10 @@ _TASK_FIELDS: dict[str, tuple[str, ...]] = {
 
 
 def pgmorl_settings(env_id: str) -> PGMORLEnvSettings:
-    """PGMORL's settings for ``env_id``; ``ValueError`` naming ``--env`` if it has none."""
+    """PGMORL's settings for ``env_id``; ``ValueError`` naming ``env_id`` if it has none."""
     if env_id not in PGMORL_SETTINGS:
         raise ValueError(
-            f"--env: PGMORL has no run script for {env_id!r}; expected one of "
+            f"env_id: PGMORL has no run script for {env_id!r}; expected one of "
             f"{sorted(PGMORL_SETTINGS)}"
         )
     return PGMORL_SETTINGS[env_id]
@@ -332,9 +332,9 @@ PRESETS: dict[str, Preset] = {
 
 
 def preset(name: str) -> Preset:
-    """The preset called ``name``; ``ValueError`` naming ``--preset`` otherwise."""
+    """The preset called ``name``; ``ValueError`` naming ``preset`` otherwise."""
     if name not in PRESETS:
-        raise ValueError(f"--preset: expected one of {sorted(PRESETS)}, got {name!r}")
+        raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
     return PRESETS[name]
 
 

@@ -38,7 +38,7 @@ from pgmm.executors import DONE_FILE, GridProgress, GridRun, run_cell
 from pgmm.runs import read_run_files, write_run_files
 
 INSTALL_HINT = (
-    "--backend ray: Ray is not installed; install the extra with "
+    "backend: Ray is not installed (the 'ray' backend needs it); install the extra with "
     "`pip install -c constraints.txt -e 'packages/pgmm-algo[ray]'` (from the repository root)"
 )
 
@@ -138,8 +138,8 @@ def _check_cpus(ray: Any, runs: Sequence[GridRun]) -> None:
     )
     if need > largest:
         raise ValueError(
-            f"--threads: each run asks for {need} CPUs, more than the largest node of the "
-            f"cluster has ({largest:g}); lower --threads"
+            f"threads: each run asks for {need} CPUs, more than the largest node of the "
+            f"cluster has ({largest:g})"
         )
 
 
@@ -170,7 +170,7 @@ def run_ray(
         cause = exc.__cause__ if exc.__cause__ is not None else exc
         reason = (str(cause).strip().splitlines() or [""])[-1]
         raise ValueError(
-            f"--address: cannot join the Ray cluster at {address} ({reason[:300]}); run "
+            f"address: cannot join the Ray cluster at {address} ({reason[:300]}); run "
             "`pgmm bench` on a node of that cluster, and if the cluster uses token "
             "authentication, set RAY_AUTH_MODE=token and its token (RAY_AUTH_TOKEN or "
             "~/.ray/auth_token) here too"

@@ -39,6 +39,7 @@ import numpy as np
 
 from pgmm.archive import ArchiveEntry, ParetoArchive
 from pgmm.runs import RunFolder
+from pgmm.settings import Settings
 
 __all__ = [
     "PolicyClip",
@@ -621,7 +622,6 @@ def render_run(
     the run's configuration.
     """
     from pgmm.algorithms.common import restore_archive
-    from pgmm.trainer import Settings
 
     settings = Settings.from_dict(run.config())
     archive = restore_archive(run.load_archive(), run.load_policies().get("archive", []))

@@ -29,7 +29,9 @@ from typing import Any
 
 import numpy as np
 
+from pgmm.algorithms import algorithm_label
 from pgmm.runs import RunFolder, RunFolderError, atomic_write_text
+from pgmm.settings import Settings
 
 __all__ = ["bench_report", "is_bench_folder", "run_report", "write_report"]
 
@@ -208,10 +210,8 @@ def run_report(
 ) -> str:
     """The HTML page of a run folder (see the module docstring)."""
     from pgmm.algorithms.common import restore_archive
-    from pgmm.bench import ALGORITHM_LABELS
     from pgmm.envs import env_dims
     from pgmm.plotting import figure_png, front_figure, quality_figure
-    from pgmm.trainer import Settings
 
     settings = Settings.from_dict(run.config())
     env_id = settings.run.env_id
@@ -220,7 +220,7 @@ def run_report(
     archive = restore_archive(record)
     metrics = run.load_metrics()
     positive = settings.run.positive_front_only
-    label = ALGORITHM_LABELS.get(settings.algo, settings.algo)
+    label = algorithm_label(settings.algo)
     objectives = archive.objectives
     order = [int(i) for i in np.argsort(-objectives[:, 0], kind="stable")] if len(archive) else []
 
@@ -421,14 +421,14 @@ def _read_table(folder: Path) -> list[dict[str, str]]:
 
 def bench_report(folder: str | Path) -> str:
     """The HTML page of a ``pgmm bench`` folder (see the module docstring)."""
-    from pgmm.bench import ALGORITHM_LABELS, DONE_FILE, _exponent, _front_of_runs
+    from pgmm.bench import DONE_FILE, _exponent, _front_of_runs
     from pgmm.envs import env_dims
     from pgmm.plotting import figure_png, fronts_figure
 
     folder = Path(folder)
     envs, algos, seeds = _bench_layout(folder)
     rows = _read_table(folder)
-    labels = {a: ALGORITHM_LABELS.get(a, a) for a in algos}
+    labels = {a: algorithm_label(a) for a in algos}
     body = [
         _stats(
             [

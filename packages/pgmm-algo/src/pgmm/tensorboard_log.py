@@ -75,16 +75,18 @@ def resolve_log_dir(
         return run_path / LOG_FOLDER if installed and run_path is not None else None
     if not installed:
         raise ValueError(
-            "--tensorboard: the tensorboard package is not installed "
+            "tensorboard: the tensorboard package is not installed "
             "(pip install 'pgmm-algo[tensorboard]')"
         )
     if option is True:
         if run_path is None:
-            raise ValueError("--tensorboard: needs a run folder (--out) or a folder to log to")
+            raise ValueError(
+                "tensorboard: True logs into the run folder, and there is none; give a folder"
+            )
         return run_path / LOG_FOLDER
     if isinstance(option, str | Path) and str(option):
         return Path(option)
-    raise ValueError(f"--tensorboard: expected a folder, True, False or None, got {option!r}")
+    raise ValueError(f"tensorboard: expected a folder, True, False or None, got {option!r}")
 
 
 class TensorBoardLog:

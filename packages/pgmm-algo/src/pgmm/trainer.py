@@ -1,6 +1,6 @@
 """The training loop shared by every algorithm: budget, checkpoints, metrics, progress.
 
-An algorithm is an object with ``name``, ``archive`` (a :class:`~pgmm.archive.ParetoArchive`),
+An algorithm is an object with ``archive`` (a :class:`~pgmm.archive.ParetoArchive`),
 ``iteration``, ``iteration_cost()`` (learning steps its next iteration will use), ``iterate()``,
 ``state_dict()``/``load_state_dict()`` and ``meta_policy_state()`` (``None`` when it has no
 meta-policy). :func:`train` runs iterations while the next one fits in the budget, so the learning
@@ -14,27 +14,22 @@ import dataclasses
 import itertools
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, TextIO
 
-import numpy as np
-
+from pgmm.algorithms import learner_class
 from pgmm.archive import ParetoArchive
-from pgmm.config import (
-    PPOConfig,
-    RunConfig,
-    config_from_mapping,
-    config_to_dict,
-)
-from pgmm.runs import RunFolder, RunFolderError
+from pgmm.runs import RunFolder
+from pgmm.settings import Settings
 from pgmm.tensorboard_log import open_log, resolve_log_dir, tensorboard_installed
 from pgmm.workbench import Workbench
 
 
 class Algorithm(Protocol):
-    name: str
+    """What :func:`train` drives: a learner of :mod:`pgmm.algorithms`."""
+
     archive: ParetoArchive
     iteration: int
 
@@ -43,102 +38,6 @@ class Algorithm(Protocol):
     def state_dict(self) -> dict[str, Any]: ...
     def load_state_dict(self, state: dict[str, Any]) -> None: ...
     def meta_policy_state(self) -> dict[str, Any] | None: ...
-
-
-@dataclass(frozen=True)
-class AlgorithmSpec:
-    """How to build one algorithm: its config dataclass and its constructor."""
-
-    config_class: type
-    build: Callable[[Workbench, Any], Algorithm]
-
-
-def _algorithms() -> dict[str, AlgorithmSpec]:
-    from pgmm.algorithms import algorithm_names, config_class, learner_class
-
-    return {
-        name: AlgorithmSpec(config_class(name), learner_class(name)) for name in algorithm_names()
-    }
-
-
-def algorithm_names() -> list[str]:
-    from pgmm.algorithms import algorithm_names
-
-    return algorithm_names()
-
-
-def algorithm_spec(name: str) -> AlgorithmSpec:
-    specs = _algorithms()
-    if name not in specs:
-        raise ValueError(f"--algo: unknown algorithm {name!r}; expected one of {sorted(specs)}")
-    return specs[name]
-
-
-@dataclass(frozen=True)
-class Settings:
-    """Everything that defines a run."""
-
-    algo: str
-    run: RunConfig
-    ppo: PPOConfig
-    algorithm: Any
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "algo": self.algo,
-            "run": config_to_dict(self.run),
-            "ppo": config_to_dict(self.ppo),
-            "algorithm": config_to_dict(self.algorithm),
-        }
-
-    def resolved(self) -> Settings:
-        """These settings with every ``None`` that depends on the environment filled in.
-
-        n (``num_tasks`` and its kin) becomes PGMORL's for the env's number of objectives and
-        ``num_envs`` the env copies for its episode length, so a run folder's ``config.json``
-        (and ``pgmm train --dry-run``) shows the values the run really uses.
-        """
-        from pgmm.envs import env_dims
-
-        dims = env_dims(self.run.env_id)
-        algorithm = self.algorithm
-        if hasattr(algorithm, "resolved"):
-            algorithm = algorithm.resolved(dims.reward_dim)
-        return dataclasses.replace(
-            self, ppo=self.ppo.with_env_copies_for(dims.max_episode_steps), algorithm=algorithm
-        )
-
-    @classmethod
-    def from_dict(cls, record: dict[str, Any]) -> Settings:
-        try:
-            algo = record["algo"]
-            spec = algorithm_spec(algo)
-            return cls(
-                algo=algo,
-                run=config_from_mapping(RunConfig, record["run"], where="config [run]"),
-                ppo=config_from_mapping(PPOConfig, record["ppo"], where="config [ppo]"),
-                algorithm=config_from_mapping(
-                    spec.config_class, record["algorithm"], where="config [algorithm]"
-                ),
-            )
-        except KeyError as exc:
-            raise RunFolderError(f"config: missing section {exc}") from None
-
-
-def settings_from_tables(algo: str, tables: Mapping[str, Mapping[str, Any]]) -> Settings:
-    """Settings of ``algo`` from config values by section (``run``, ``ppo``, ``algorithm``).
-
-    Values may be typed or text (TOML, the command line); unknown keys are refused.
-    """
-    spec = algorithm_spec(algo)
-    return Settings(
-        algo=algo,
-        run=config_from_mapping(RunConfig, tables.get("run", {}), where="[run]"),
-        ppo=config_from_mapping(PPOConfig, tables.get("ppo", {}), where="[ppo]"),
-        algorithm=config_from_mapping(
-            spec.config_class, tables.get("algorithm", {}), where="[algorithm]"
-        ),
-    )
 
 
 @dataclass
@@ -161,7 +60,7 @@ def build(settings: Settings) -> tuple[Workbench, Algorithm]:
         )
     bench = Workbench(settings.run, settings.ppo)
     try:
-        algorithm = algorithm_spec(settings.algo).build(bench, settings.algorithm)
+        algorithm = learner_class(settings.algo)(bench, settings.algorithm)
     except BaseException:
         bench.close()
         raise
@@ -203,8 +102,8 @@ def train(
         cost = algorithm.iteration_cost()
         if not resume and cost > total:
             raise ValueError(
-                f"--total-steps: {total} is less than one iteration of {settings.algo} "
-                f"({cost} learning steps); raise it, or lower --steps-per-task or the number of "
+                f"total_steps: {total} is less than one iteration of {settings.algo} "
+                f"({cost} learning steps); raise it, or lower steps_per_task or the number of "
                 "policies trained per iteration"
             )
         folder: RunFolder | None = None
@@ -380,29 +279,6 @@ def _log_line(row: dict[str, float], total: int) -> str:
         f"{row['steps_per_second']:.0f} learning steps/s), "
         f"HV {row['hypervolume']:.6g}, S {row['sparsity']:.6g}, archive {int(row['archive_size'])}"
     )
-
-
-def front_table(archive: ParetoArchive, objective_names: Sequence[str] | None = None) -> str:
-    """A plain-text table of the archive: preference, objective vector, step found."""
-    m = archive.reward_dim
-    names = list(objective_names) if objective_names else [f"F{i + 1}" for i in range(m)]
-    header = ["#"] + [f"w{i + 1}" for i in range(m)] + names + ["step"]
-    rows = []
-    order = np.argsort(-archive.objectives[:, 0]) if len(archive) else []
-    for rank, idx in enumerate(order):
-        e = archive.entries[idx]
-        rows.append(
-            [str(rank)]
-            + [f"{w:.3f}" for w in e.preference]
-            + [f"{f:.2f}" for f in e.objectives]
-            + [str(e.step)]
-        )
-    widths = [
-        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)
-    ]
-    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))]
-    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
-    return "\n".join(lines)
 
 
 def replace_total_steps(settings: Settings, total_steps: int) -> Settings:

@@ -37,7 +37,7 @@ from pgmm.workbench import Workbench
 
 
 class MetaMORL:
-    name = "meta-morl"
+    """The Meta-MORL learner; drive it with :func:`pgmm.trainer.train`."""
 
     def __init__(self, bench: Workbench, config: MetaMORLConfig) -> None:
         self.bench = bench
@@ -57,9 +57,9 @@ class MetaMORL:
         bench.lr_schedule = (0, max(1, int(meta_budget)))
         if self._meta_cost() > meta_budget:
             raise ValueError(
-                f"--total-steps: the meta phase of meta-morl ({1 - config.finetune_fraction:.0%} "
+                f"total_steps: the meta phase of meta-morl ({1 - config.finetune_fraction:.0%} "
                 f"of {bench.run.total_steps} steps) cannot hold one meta iteration "
-                f"({self._meta_cost()} steps); raise --total-steps or lower --finetune-fraction"
+                f"({self._meta_cost()} steps); raise total_steps or lower finetune_fraction"
             )
 
     def _meta_cost(self) -> int:

@@ -64,7 +64,7 @@ def adoptions(
 
 
 class MOEAD:
-    name = "moead"
+    """The MOEA/D learner; drive it with :func:`pgmm.trainer.train`."""
 
     def __init__(self, bench: Workbench, config: MOEADConfig) -> None:
         self.bench = bench

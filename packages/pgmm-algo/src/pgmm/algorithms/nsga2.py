@@ -216,8 +216,6 @@ class Individual:
 class NSGA2:
     """NSGA-II over PPO policies; drive it with :func:`pgmm.trainer.train`."""
 
-    name = "nsga2"
-
     def __init__(self, bench: Workbench, config: NSGA2Config) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)

@@ -91,8 +91,6 @@ class _Augmented:
 class PGMetaMORL:
     """The PG-Meta-MORL learner; drive it with :func:`pgmm.trainer.train`."""
 
-    name = "pg-meta-morl"
-
     def __init__(self, bench: Workbench, config: PGMetaMORLConfig) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)

@@ -516,8 +516,6 @@ class Member:
 class PGMORL:
     """The PGMORL learner; drive it with :func:`pgmm.trainer.train`."""
 
-    name = "pgmorl"
-
     def __init__(self, bench: Workbench, config: PGMORLConfig) -> None:
         m = bench.reward_dim
         self.bench = bench

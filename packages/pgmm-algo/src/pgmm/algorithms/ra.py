@@ -17,7 +17,7 @@ from pgmm.workbench import Workbench
 
 
 class RadialAlgorithm:
-    name = "ra"
+    """The Radial Algorithm learner; drive it with :func:`pgmm.trainer.train`."""
 
     def __init__(self, bench: Workbench, config: RAConfig) -> None:
         self.bench = bench
