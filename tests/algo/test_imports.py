@@ -105,3 +105,31 @@ def test_the_normalisers_are_numpy_only():
     code = "import sys, pgmm.normalization; assert 'torch' not in sys.modules, 'torch'"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     subprocess.run([sys.executable, "-c", code], check=True, env=env)
+
+
+def test_the_public_api_resolves_lazily_and_without_torch():
+    import os
+    import subprocess
+    import sys
+
+    import pgmm
+
+    names = set(pgmm.__all__) - {"__version__"}
+    for name in sorted(names):
+        assert getattr(pgmm, name) is not None
+    assert pgmm.Settings is sys.modules["pgmm.settings"].Settings
+    assert pgmm.train is sys.modules["pgmm.trainer"].train
+    assert names <= set(dir(pgmm))
+    with pytest.raises(AttributeError, match="has no attribute 'nothing'"):
+        _ = pgmm.nothing
+    # what type checkers see (the TYPE_CHECKING imports) is what __all__ lists
+    tree = ast.parse(Path(pgmm.__file__).read_text(encoding="utf-8"))
+    checked = next(n for n in tree.body if isinstance(n, ast.If))
+    imported = {a.name for node in checked.body for a in node.names}  # type: ignore[attr-defined]
+    assert imported == names
+    code = (
+        "import sys, pgmm; pgmm.Settings, pgmm.RunConfig, pgmm.algorithm_names();"
+        "assert 'torch' not in sys.modules, 'torch'"
+    )
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)
