@@ -98,6 +98,8 @@ def test_errors_name_the_option_given_and_the_key_of_the_file(tmp_path, capsys):
     assert "error: --algos: unknown algorithm 'dqn'" in capsys.readouterr().err
     assert main([*bench, "--total-steps", "many"]) == 2
     assert "error: --total-steps: expected a whole number, got 'many'" in capsys.readouterr().err
+    assert main(["bench", "--out", str(tmp_path / "b"), "--dry-run"]) == 2
+    assert "error: --total-steps: required without a preset" in capsys.readouterr().err
 
 
 def test_choice_options_list_their_choices(capsys):

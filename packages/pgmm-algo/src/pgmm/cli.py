@@ -64,23 +64,23 @@ _NOT_OPTIONS = ("command", "handler", "run")
 
 
 def _as_typed(message: str, args: argparse.Namespace) -> str:
-    """A library error's message, the argument it names shown as the option that set it.
+    """A library error's message, the argument it names shown as the option that sets it.
 
     The library names config fields and parameters (``total_steps: expected ...``); here the
-    user set them as options (``--total-steps``). Only what this command line set is renamed:
-    a field from the ``--config`` file keeps its name, the file's key.
+    user sets them with options (``--total-steps``). A config field is renamed only when this
+    command line set it: one from the ``--config`` file keeps its name, the file's key.
     """
     name, sep, reason = message.partition(": ")
     if not sep:
         return message
-    given = {}
+    options = {}
     for key, value in vars(args).items():
         if "." in key:  # a config field: present only when given (default=SUPPRESS)
             field = key.split(".", 1)[1]
-            given[field] = "--no-" + flag(field)[2:] if value is False else flag(field)
-        elif key not in _NOT_OPTIONS and value is not None:
-            given[key] = "--" + key.replace("_", "-")
-    return f"{given[name]}: {reason}" if name in given else message
+            options[field] = "--no-" + flag(field)[2:] if value is False else flag(field)
+        elif key not in _NOT_OPTIONS:  # argparse's dest of --x-y is x_y
+            options[key] = "--" + key.replace("_", "-")
+    return f"{options[name]}: {reason}" if name in options else message
 
 
 def _user_errors() -> tuple[type[Exception], ...]:

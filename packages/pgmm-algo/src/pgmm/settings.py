@@ -69,7 +69,7 @@ class Settings:
         except KeyError as exc:
             from pgmm.runs import RunFolderError  # torch: only on this error path
 
-            raise RunFolderError(f"config: missing section {exc}") from None
+            raise RunFolderError(f"config.json: missing section {exc}") from None
 
 
 def settings_from_tables(algo: str, tables: Mapping[str, Mapping[str, Any]]) -> Settings:
