@@ -56,13 +56,15 @@ def physics_steps_per_second(
     import numpy as np
 
     import mo_mujoco_envs  # noqa: F401
-    from pgmm.envs import physics_threads
 
+    try:
+        from pgmm.envs import physics_threads
+    except ImportError:  # an older checkout (--before): its vector env's own thread default
+        thread_kwargs = {}
+    else:
+        thread_kwargs = {"num_threads": physics_threads(threads, num_envs)}
     envs = gymnasium.make_vec(
-        env_id,
-        num_envs=num_envs,
-        vectorization_mode="vector_entry_point",
-        num_threads=physics_threads(threads, num_envs),
+        env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **thread_kwargs
     )
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -85,10 +87,12 @@ def child(env_id: str, algo: str, total_steps: int, threads: int | None) -> dict
     from pgmm.trainer import Settings, algorithm_spec, train
 
     ppo = PPOConfig()
+    threads_kwargs = {} if threads is None else {"threads": threads}
     algo_config = algorithm_spec(algo).config_class()
     settings = Settings(
         algo=algo,
-        run=RunConfig(env_id=env_id, total_steps=total_steps, seed=0, threads=threads),
+        # an older checkout (--before) may predate RunConfig.threads
+        run=RunConfig(env_id=env_id, total_steps=total_steps, seed=0, **threads_kwargs),
         ppo=ppo,
         algorithm=algo_config,
     )

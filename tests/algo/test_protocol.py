@@ -14,6 +14,8 @@ from pgmm.cli import main
 from pgmm.protocol import (
     PGMORL_SETTINGS,
     PRESETS,
+    paper_table,
+    paper_table_ranks,
     pgmorl_settings,
     preset,
     protocol_table,
@@ -186,3 +188,27 @@ def test_the_root_readme_shows_the_current_table():
 
     readme = Path(__file__).resolve().parents[2] / "README.md"
     assert protocol_table() in readme.read_text(encoding="utf-8")
+    assert paper_table() in readme.read_text(encoding="utf-8")
+
+
+# The ranks printed in the paper's Table I (RA, MOEA/D, Meta-MORL, OURS), typed in apart from
+# the values in pgmm.protocol.PAPER_TABLE_I: the values must reproduce them.
+PAPER_PRINTED_RANKS = {
+    "mo-HalfCheetah-v2": ([3, 2, 4, 1], [4, 3, 1, 2]),
+    "mo-Hopper-v2": ([1, 2, 4, 3], [4, 2, 3, 1]),
+    "mo-Swimmer-v2": ([1, 3, 4, 2], [4, 1, 3, 2]),
+    "mo-Walker2d-v2": ([3, 1, 4, 2], [2, 3, 4, 1]),
+    "mo-Ant-v2": ([3, 2, 4, 1], [4, 3, 2, 1]),
+    "mo-Humanoid-v2": ([3, 2, 4, 1], [4, 3, 2, 1]),
+    "mo-Hopper-v3": ([3, 2, 4, 1], [2, 1, 4, 3]),
+}
+
+
+def test_the_paper_table_values_give_the_ranks_the_paper_prints():
+    assert paper_table_ranks() == PAPER_PRINTED_RANKS
+    table = paper_table()
+    assert "| mo-Humanoid-v2 | H (×10^7) | 3.29 (3) | 4.25 (2) | 2.11 (4) | **4.51 (1)** |" in table
+    # The paper prints average H ranks 2.43, 2.14, 4, 1.57; its own per-environment ranks give
+    # 2.00 for MOEA/D (2+2+3+1+2+2+2 = 14 over 7), which the README notes.
+    assert "| Average rank | H | 2.43 | 2.00 | 4.00 | 1.57 |" in table
+    assert "| Average rank | S | 3.43 | 2.29 | 2.71 | 1.57 |" in table

@@ -175,7 +175,7 @@ class RunConfig:
         default="mo-HalfCheetah-v2", metadata=_doc("environment id (see `pgmm envs`)")
     )
     total_steps: int = field(
-        default=400_000,
+        default=800_000,
         metadata=_doc(
             "env-step budget: learning steps, plus evaluation steps with "
             "budget_includes_evaluation (both are always counted and reported)"
