@@ -25,7 +25,7 @@ from pgmm.config import PPOConfig, RunConfig
 from pgmm.envs import env_dims
 from pgmm.nets import StackedPolicy
 from pgmm.runs import RunFolder, RunFolderError
-from pgmm.workbench import Workbench
+from pgmm.workbench import Workbench, torch_threads
 
 
 @dataclass
@@ -87,6 +87,7 @@ def adapt(
         As in :class:`~pgmm.config.RunConfig`: how F(π) is measured and what the env observes.
     threads
         Physics threads of the vector envs (default: the CPUs available, up to the copies).
+        Torch uses ``ppo.torch_threads`` while adapting (:func:`~pgmm.workbench.torch_threads`).
     """
     if iterations <= 0:
         raise ValueError(f"iterations: expected a positive number, got {iterations}")
@@ -101,29 +102,30 @@ def adapt(
         threads=threads,
         contact_forces=contact_forces,
     )
-    bench = Workbench(run, ppo)
-    try:
-        if initial_state is None:
-            policy = bench.new_policy(k)
-        else:
-            policy = StackedPolicy.from_states(
-                [initial_state] * k, normalize_obs=ppo.normalize_obs, obs_clip=ppo.obs_clip
+    with torch_threads(ppo.torch_threads):
+        bench = Workbench(run, ppo)
+        try:
+            if initial_state is None:
+                policy = bench.new_policy(k)
+            else:
+                policy = StackedPolicy.from_states(
+                    [initial_state] * k, normalize_obs=ppo.normalize_obs, obs_clip=ppo.obs_clip
+                )
+            optimizer = bench.new_optimizer(policy)
+            history = [bench.evaluate(policy)]
+            for i in range(iterations):
+                bench.ppo_iteration(policy, optimizer, prefs, where=f"adaptation iteration {i + 1}")
+                history.append(bench.evaluate(policy))
+            return AdaptationResult(
+                preferences=prefs,
+                objectives=history[-1],
+                history=np.stack(history),
+                policy_states=[policy.policy_state(j) for j in range(k)],
+                learning_steps=bench.counters.learning_steps,
+                eval_steps=bench.counters.eval_steps,
             )
-        optimizer = bench.new_optimizer(policy)
-        history = [bench.evaluate(policy)]
-        for i in range(iterations):
-            bench.ppo_iteration(policy, optimizer, prefs, where=f"adaptation iteration {i + 1}")
-            history.append(bench.evaluate(policy))
-        return AdaptationResult(
-            preferences=prefs,
-            objectives=history[-1],
-            history=np.stack(history),
-            policy_states=[policy.policy_state(j) for j in range(k)],
-            learning_steps=bench.counters.learning_steps,
-            eval_steps=bench.counters.eval_steps,
-        )
-    finally:
-        bench.close()
+        finally:
+            bench.close()
 
 
 def _run_settings(run: RunFolder) -> Any:
@@ -176,16 +178,17 @@ def evaluate_run(run: RunFolder, *, episodes: int = 1, seed: int = 0) -> ParetoA
     if len(archive) == 0:
         return fresh
     config = dataclasses.replace(settings.run, eval_episodes=episodes, seed=seed)
-    bench = Workbench(config, settings.ppo)
-    try:
-        policy = StackedPolicy.from_states(
-            [e.policy_state for e in archive.entries],
-            normalize_obs=settings.ppo.normalize_obs,
-            obs_clip=settings.ppo.obs_clip,
-        )
-        objectives = bench.evaluate(policy)
-    finally:
-        bench.close()
+    with torch_threads(settings.ppo.torch_threads):
+        bench = Workbench(config, settings.ppo)
+        try:
+            policy = StackedPolicy.from_states(
+                [e.policy_state for e in archive.entries],
+                normalize_obs=settings.ppo.normalize_obs,
+                obs_clip=settings.ppo.obs_clip,
+            )
+            objectives = bench.evaluate(policy)
+        finally:
+            bench.close()
     fresh.add(
         [
             ArchiveEntry(

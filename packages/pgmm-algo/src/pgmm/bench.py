@@ -495,10 +495,7 @@ def _front_of_runs(folders: Sequence[Path], positive_only: bool) -> np.ndarray:
 
 def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
     """Fig. 4: one PNG per environment with every algorithm's non-dominated objective vectors."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from pgmm.plotting import new_figure
 
     written = []
     for env in plan.envs:
@@ -507,7 +504,7 @@ def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
             for algo in plan.algos
         }
         m = next((f.shape[1] for f in fronts.values() if f.size), 2)
-        fig = plt.figure(figsize=(6, 5))
+        fig = new_figure(figsize=(6, 5))
         ax = fig.add_subplot(111, projection="3d") if m == 3 else fig.add_subplot(111)
         plotted = 0
         for algo, front in fronts.items():
@@ -538,7 +535,6 @@ def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
         path = out / f"fronts_{env}.png"
         fig.tight_layout()
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         written.append(path)
     return written
 
@@ -635,12 +631,10 @@ def _positive_hv(points: np.ndarray) -> float:
 
 def plot_adaptation(curves: dict[str, Any], path: Path, env: str) -> Path:
     """Fig. 5: mean HV over seeds per adaptation iteration, a band of ± one std."""
-    import matplotlib
+    from pgmm.plotting import new_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = new_figure(figsize=(6, 4))
+    ax = fig.subplots()
     for label in ("meta-policy", "random"):
         mean = np.asarray(curves[label]["mean"])
         std = np.asarray(curves[label]["std"])
@@ -653,7 +647,6 @@ def plot_adaptation(curves: dict[str, Any], path: Path, env: str) -> Path:
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 

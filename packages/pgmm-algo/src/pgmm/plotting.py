@@ -1,5 +1,9 @@
 """Figures: ``pgmm plot`` (the front and HV / sparsity over env steps, as a PNG) and the figures
-``pgmm report`` embeds."""
+``pgmm report`` embeds.
+
+Every figure is a :class:`matplotlib.figure.Figure` on its own Agg canvas (:func:`new_figure`):
+no pyplot, so no backend is selected and no global figure registry is touched.
+"""
 
 from __future__ import annotations
 
@@ -7,12 +11,15 @@ import io
 import itertools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pgmm.archive import ParetoArchive
 from pgmm.runs import RunFolder
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def _objective_names(run: RunFolder) -> tuple[str, ...]:
@@ -21,19 +28,24 @@ def _objective_names(run: RunFolder) -> tuple[str, ...]:
     return env_dims(run.config()["run"]["env_id"]).objective_names
 
 
+def new_figure(**kwargs: Any) -> Figure:
+    """A figure (``Figure(**kwargs)``) drawn by Agg, whatever backend the process uses."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(**kwargs)
+    FigureCanvasAgg(figure)
+    return figure
+
+
 def plot_run(run: RunFolder, out: str | Path) -> Path:
     """Write a two-panel PNG: the archive's objective vectors (2-D or 3-D) and HV/S curves."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     archive = ParetoArchive.from_json_dict(run.load_archive())
     names = _objective_names(run)
     metrics = run.load_metrics()
     objectives = archive.objectives
     m = archive.reward_dim
-    fig = plt.figure(figsize=(11, 4.5))
+    fig = new_figure(figsize=(11, 4.5))
     if m == 3:
         ax = fig.add_subplot(1, 2, 1, projection="3d")
         if len(objectives):
@@ -62,28 +74,16 @@ def plot_run(run: RunFolder, out: str | Path) -> Path:
     fig.tight_layout()
     out = Path(out)
     fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out
 
 
 # --- figures of `pgmm report` ---------------------------------------------------------------------
 
 
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def figure_png(fig: Any, *, dpi: int = 110) -> bytes:
-    """The figure as PNG bytes; closes it."""
-    plt = _pyplot()
+def figure_png(fig: Figure, *, dpi: int = 110) -> bytes:
+    """The figure as PNG bytes."""
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
-    plt.close(fig)
     return buffer.getvalue()
 
 
@@ -98,17 +98,15 @@ def front_figure(
     *,
     highlight: Sequence[int] = (),
     title: str = "",
-) -> Any:
+) -> Figure:
     """The front with every point labelled; ``highlight``ed points in orange, bold.
 
     Two objectives: one scatter; more: one scatter per pair of objectives.
     """
-    plt = _pyplot()
     points = np.asarray(objectives, dtype=np.float64).reshape(-1, len(names))
     pairs = _projections(len(names))
-    fig, axes = plt.subplots(
-        1, len(pairs), figsize=(8.4 if len(pairs) == 1 else 4.6 * len(pairs), 4.8)
-    )
+    fig = new_figure(figsize=(8.4 if len(pairs) == 1 else 4.6 * len(pairs), 4.8))
+    axes = fig.subplots(1, len(pairs))
     axes = np.atleast_1d(axes)
     marked = set(int(i) for i in highlight)
     plain = [i for i in range(len(points)) if i not in marked]
@@ -201,10 +199,10 @@ def _steps_axis(ax: Any) -> None:
     ax.xaxis.set_major_formatter(EngFormatter(sep=""))
 
 
-def quality_figure(metrics: Sequence[Mapping[str, float]]) -> Any:
+def quality_figure(metrics: Sequence[Mapping[str, float]]) -> Figure:
     """Hypervolume and sparsity of the archive over learning steps, one panel each."""
-    plt = _pyplot()
-    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.4))
+    fig = new_figure(figsize=(10, 3.4))
+    left, right = fig.subplots(1, 2)
     steps = np.array([row["learning_steps"] for row in metrics], dtype=np.float64)
     for ax, key, color in ((left, "hypervolume", "tab:blue"), (right, "sparsity", "tab:red")):
         if len(steps):
@@ -219,12 +217,12 @@ def quality_figure(metrics: Sequence[Mapping[str, float]]) -> Any:
     return fig
 
 
-def point_figure(objectives: Any, index: int, names: Sequence[str]) -> Any:
+def point_figure(objectives: Any, index: int, names: Sequence[str]) -> Figure:
     """A small front with one point marked: where the policy beside it sits."""
-    plt = _pyplot()
     points = np.asarray(objectives, dtype=np.float64).reshape(-1, len(names))
     a, b = 0, 1
-    fig, ax = plt.subplots(figsize=(2.6, 2.2))
+    fig = new_figure(figsize=(2.6, 2.2))
+    ax = fig.subplots()
     ax.scatter(points[:, a], points[:, b], s=10, color="0.6")
     ax.scatter(
         points[index, a],
@@ -245,13 +243,11 @@ def point_figure(objectives: Any, index: int, names: Sequence[str]) -> Any:
     return fig
 
 
-def fronts_figure(fronts: Mapping[str, Any], names: Sequence[str], title: str) -> Any:
+def fronts_figure(fronts: Mapping[str, Any], names: Sequence[str], title: str) -> Figure:
     """Several algorithms' fronts in one figure (one colour each), projected pairwise for m > 2."""
-    plt = _pyplot()
     pairs = _projections(len(names))
-    fig, axes = plt.subplots(
-        1, len(pairs), figsize=(8.4 if len(pairs) == 1 else 4.6 * len(pairs), 4.8)
-    )
+    fig = new_figure(figsize=(8.4 if len(pairs) == 1 else 4.6 * len(pairs), 4.8))
+    axes = fig.subplots(1, len(pairs))
     axes = np.atleast_1d(axes)
     plotted = False
     for n, (label, front) in enumerate(fronts.items()):

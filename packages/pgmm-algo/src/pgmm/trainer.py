@@ -30,7 +30,7 @@ from pgmm.config import (
 )
 from pgmm.runs import RunFolder, RunFolderError
 from pgmm.tensorboard_log import open_log, resolve_log_dir, tensorboard_installed
-from pgmm.workbench import Workbench
+from pgmm.workbench import Workbench, torch_threads
 
 
 class Algorithm(Protocol):
@@ -188,7 +188,33 @@ def train(
     path there (:mod:`pgmm.tensorboard_log`).
     ``on_iteration`` is called with each iteration's metrics row once the run folder holds that
     iteration (the bench grid reports progress and ships checkpoints with it).
+    The run uses ``settings.ppo.torch_threads`` torch threads; the caller's thread count is
+    restored on return (:func:`~pgmm.workbench.torch_threads`).
     """
+    with torch_threads(settings.ppo.torch_threads):
+        return _train(
+            settings,
+            out,
+            resume=resume,
+            progress=progress,
+            stream=stream,
+            tensorboard=tensorboard,
+            max_iterations=max_iterations,
+            on_iteration=on_iteration,
+        )
+
+
+def _train(
+    settings: Settings,
+    out: str | Path | None,
+    *,
+    resume: bool,
+    progress: str,
+    stream: TextIO | None,
+    tensorboard: bool | str | Path | None,
+    max_iterations: int | None,
+    on_iteration: Callable[[dict[str, float]], None] | None,
+) -> TrainResult:
     if progress not in ("bar", "log", "none"):
         raise ValueError(f"progress: expected 'bar', 'log' or 'none', got {progress!r}")
     resolve_log_dir(

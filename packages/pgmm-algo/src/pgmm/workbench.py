@@ -22,7 +22,8 @@ import dataclasses
 import importlib
 import inspect
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,6 +49,23 @@ class TrainingDivergedError(RuntimeError):
 
 def _seed_for(seed: int, *stream: int) -> int:
     return int(np.random.SeedSequence([seed, *stream]).generate_state(1)[0])
+
+
+@contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """Run the block with torch's intra-op thread pool at ``count`` threads, then restore it.
+
+    The pool is process-wide, so ``PPOConfig.torch_threads`` is applied only while the library
+    trains or evaluates (:func:`pgmm.trainer.train`, :func:`pgmm.adaptation.adapt` and
+    :func:`pgmm.adaptation.evaluate_run` enter this), never by a constructor or an import, and
+    the caller's setting is back once they return.
+    """
+    previous = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 def check_finite(where: str, **arrays: Any) -> None:
@@ -87,7 +105,6 @@ class Workbench:
         self.obs_dim, self.act_dim, self.reward_dim = dims.obs_dim, dims.act_dim, dims.reward_dim
         self.max_episode_steps = dims.max_episode_steps
         self.ppo = ppo.with_env_copies_for(dims.max_episode_steps)
-        torch.set_num_threads(ppo.torch_threads)
         self.counters = Counters()
         self.rng = np.random.default_rng(_seed_for(run.seed, 0))
         self.torch_generator = torch.Generator().manual_seed(_seed_for(run.seed, 1))
