@@ -434,7 +434,7 @@ def test_update_rejects_foreign_optimizer_and_tiny_batches():
             config=PPOConfig(),
             learning_rate=1e-3,
         )
-    with pytest.raises(ValueError, match="too few"):
+    with pytest.raises(ValueError, match=r"samples per policy \(\d per minibatch\), got"):
         ppo_update(
             policy,
             make_optimizer(policy, PPOConfig()),

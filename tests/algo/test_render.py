@@ -88,11 +88,11 @@ def test_choose_by_id_by_nearest_preference_or_spread():
     assert choose_policies(archive, count=2) == [0, 2]
     with pytest.raises(ValueError, match=r"policy: expected ids of archived policies"):
         choose_policies(archive, ids=[99])
-    with pytest.raises(ValueError, match="not both"):
+    with pytest.raises(ValueError, match="got both"):
         choose_policies(archive, ids=[ids[0]], weights=[[0.5, 0.5]])
     with pytest.raises(ValueError, match="weights: expected non-negative rows summing to 1"):
         choose_policies(archive, weights=[[0.5, 0.6]])
-    with pytest.raises(ValueError, match="archive is empty"):
+    with pytest.raises(ValueError, match="got an empty archive"):
         choose_policies(ParetoArchive(2))
 
 

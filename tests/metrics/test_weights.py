@@ -88,14 +88,14 @@ def test_random_weights_are_uniform_on_the_simplex(m):
 
 @pytest.mark.parametrize("bad", [0, -1, 2.5, True, "3"])
 def test_sizes_must_be_positive_integers(bad):
-    with pytest.raises(ValueError, match="m must be a positive integer"):
+    with pytest.raises(ValueError, match="m: expected a positive integer"):
         uniform_weights(bad, 3)
-    with pytest.raises(ValueError, match="n must be a positive integer"):
+    with pytest.raises(ValueError, match="n: expected a positive integer"):
         random_weights(2, bad, rng=0)
 
 
 def test_rng_must_be_a_seed_or_generator():
-    with pytest.raises(TypeError, match=r"rng must be an int seed or a numpy\.random\.Generator"):
+    with pytest.raises(TypeError, match=r"rng: expected an int seed or a numpy\.random\.Generator"):
         random_weights(2, 3, rng=0.5)
     with pytest.raises(TypeError, match="rng"):
         random_weights(2, 3, rng=None)

@@ -23,17 +23,17 @@ def as_float_array(value: ArrayLike, name: str) -> np.ndarray:
         arr = np.asarray(value)
     except (TypeError, ValueError) as err:
         raise ValueError(
-            f"{name} must be a numeric array-like; got {type(value).__name__} ({err})"
+            f"{name}: expected a numeric array-like, got {type(value).__name__} ({err})"
         ) from None
     if arr.dtype.kind == "c":
-        raise ValueError(f"{name} must be real-valued; got an array of complex dtype {arr.dtype}")
+        raise ValueError(f"{name}: expected real values, got an array of complex dtype {arr.dtype}")
     try:
         if arr.dtype.kind not in "biufO":
             raise TypeError
         return arr.astype(np.float64, copy=False)
     except (TypeError, ValueError):
         raise ValueError(
-            f"{name} must be numeric (convertible to float); got an array of dtype {arr.dtype}"
+            f"{name}: expected numbers (convertible to float), got an array of dtype {arr.dtype}"
         ) from None
 
 
@@ -47,9 +47,7 @@ def check_finite(arr: np.ndarray, name: str) -> None:
     if len(bad) == 0:
         return
     where = ", ".join(str(int(i)) for i in bad[0])
-    raise ValueError(
-        f"{name} must contain only finite values; found {arr[tuple(bad[0])]} at index ({where})"
-    )
+    raise ValueError(f"{name}: expected finite values, got {arr[tuple(bad[0])]} at index ({where})")
 
 
 def as_points(
@@ -65,14 +63,14 @@ def as_points(
         return np.empty((0, 0 if n_objectives is None else n_objectives))
     if arr.ndim != 2:
         raise ValueError(
-            f"{name} must be a 2-D array of shape (n_points, n_objectives); got a {arr.ndim}-D"
+            f"{name}: expected a 2-D array of shape (n_points, n_objectives), got a {arr.ndim}-D"
             f" array of shape {arr.shape}"
         )
     if arr.shape[1] == 0 and arr.shape[0] > 0:
-        raise ValueError(f"{name} must have at least one objective (column); got shape {arr.shape}")
+        raise ValueError(f"{name}: expected at least one objective (column), got shape {arr.shape}")
     if n_objectives is not None and arr.shape[1] != n_objectives:
         raise ValueError(
-            f"{name} must have {n_objectives} objectives (columns); got shape {arr.shape}"
+            f"{name}: expected {n_objectives} objectives (columns), got shape {arr.shape}"
         )
     check_finite(arr, name)
     return arr
@@ -84,7 +82,7 @@ def as_nonempty_points(
     """Like :func:`as_points`, for quantities that are undefined on an empty set."""
     arr = as_points(points, name, n_objectives=n_objectives)
     if arr.shape[0] == 0:
-        raise ValueError(f"{name} must contain at least one point; got an empty array")
+        raise ValueError(f"{name}: expected at least one point, got an empty array")
     return arr
 
 
@@ -93,17 +91,17 @@ def as_ref(ref: ArrayLike, n_objectives: int, name: str = "ref") -> np.ndarray:
     arr = as_float_array(ref, name)
     if arr.ndim != 1:
         raise ValueError(
-            f"{name} must be a 1-D array with one value per objective; got a {arr.ndim}-D array"
+            f"{name}: expected a 1-D array with one value per objective, got a {arr.ndim}-D array"
             f" of shape {arr.shape}"
         )
     if n_objectives == 0:
         # No points to tell the number of objectives; the reference point decides it.
         if arr.size == 0:
-            raise ValueError(f"{name} must have at least one value; got an empty array")
+            raise ValueError(f"{name}: expected at least one value, got an empty array")
     elif arr.size != n_objectives:
         raise ValueError(
-            f"{name} must have one value per objective: expected length {n_objectives} (points"
-            f" have {n_objectives} objectives), got length {arr.size}"
+            f"{name}: expected length {n_objectives} (one value per objective of the points),"
+            f" got length {arr.size}"
         )
     check_finite(arr, name)
     return arr
@@ -116,14 +114,14 @@ def as_maximise(maximise: bool | ArrayLike, n_objectives: int) -> bool | np.ndar
     arr = np.asarray(maximise)
     if arr.dtype != np.bool_:
         raise ValueError(
-            "maximise must be a bool or a sequence of bools (one per objective); got"
+            "maximise: expected a bool or a sequence of bools (one per objective), got"
             f" {maximise!r} of dtype {arr.dtype}"
         )
     if arr.ndim == 0:
         return bool(arr)
     if arr.ndim != 1 or arr.size != n_objectives:
         raise ValueError(
-            f"maximise must be a bool or one bool per objective: expected length {n_objectives},"
+            f"maximise: expected a bool or {n_objectives} bools (one per objective),"
             f" got shape {arr.shape}"
         )
     return arr
@@ -150,14 +148,14 @@ def as_weights(weights: ArrayLike, n_objectives: int, name: str = "weights") -> 
         arr = arr[np.newaxis, :]
     if arr.ndim != 2:
         raise ValueError(
-            f"{name} must be a 1-D weight vector or a 2-D array of shape (n_weights,"
-            f" n_objectives); got a {arr.ndim}-D array of shape {arr.shape}"
+            f"{name}: expected a 1-D weight vector or a 2-D array of shape (n_weights,"
+            f" n_objectives), got a {arr.ndim}-D array of shape {arr.shape}"
         )
     if arr.shape[0] == 0:
-        raise ValueError(f"{name} must contain at least one weight vector; got shape {arr.shape}")
+        raise ValueError(f"{name}: expected at least one weight vector, got shape {arr.shape}")
     if arr.shape[1] != n_objectives:
         raise ValueError(
-            f"{name} must have one entry per objective: expected {n_objectives} columns, got"
+            f"{name}: expected {n_objectives} columns (one entry per objective), got"
             f" shape {arr.shape}"
         )
     check_finite(arr, name)
@@ -165,15 +163,15 @@ def as_weights(weights: ArrayLike, n_objectives: int, name: str = "weights") -> 
     if len(negative):
         row, col = (int(i) for i in negative[0])
         raise ValueError(
-            f"{name} must be non-negative; row {row} has {arr[row, col]} in column {col}"
+            f"{name}: expected non-negative weights, got {arr[row, col]} in row {row}, column {col}"
         )
     sums = arr.sum(axis=1)
     off = np.flatnonzero(np.abs(sums - 1.0) > WEIGHT_SUM_ATOL)
     if len(off):
         row = int(off[0])
         raise ValueError(
-            f"{name} must be normalised (each row summing to 1 within {WEIGHT_SUM_ATOL}); row"
-            f" {row} sums to {float(sums[row])!r}"
+            f"{name}: expected rows summing to 1 (within {WEIGHT_SUM_ATOL}), got a sum of"
+            f" {float(sums[row])!r} in row {row}"
         )
     return arr
 
@@ -181,7 +179,7 @@ def as_weights(weights: ArrayLike, n_objectives: int, name: str = "weights") -> 
 def as_positive_int(value: object, name: str) -> int:
     """Return ``value`` as a Python int >= 1 (bools are rejected)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name} must be a positive integer; got {value!r}")
+        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
     if value < 1:
-        raise ValueError(f"{name} must be a positive integer (>= 1); got {value}")
+        raise ValueError(f"{name}: expected a positive integer (>= 1), got {value}")
     return int(value)

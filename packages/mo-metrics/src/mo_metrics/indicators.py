@@ -425,8 +425,8 @@ def _check_positive(arr: np.ndarray, name: str) -> None:
     if len(bad):
         row, col = (int(i) for i in bad[0])
         raise ValueError(
-            f"{name} must contain only values > 0 (the multiplicative epsilon compares ratios);"
-            f" found {arr[row, col]} at index ({row}, {col})"
+            f"{name}: expected values > 0 (the multiplicative epsilon compares ratios),"
+            f" got {arr[row, col]} at index ({row}, {col})"
         )
 
 

@@ -137,10 +137,10 @@ def _generator(rng: object) -> np.random.Generator:
         return rng
     if isinstance(rng, bool) or not isinstance(rng, numbers.Integral):
         raise TypeError(
-            f"rng must be an int seed or a numpy.random.Generator; got {type(rng).__name__}"
+            f"rng: expected an int seed or a numpy.random.Generator, got {type(rng).__name__}"
         )
     if rng < 0:
-        raise ValueError(f"rng must be a non-negative seed; got {rng}")
+        raise ValueError(f"rng: expected a non-negative seed, got {rng}")
     return np.random.default_rng(int(rng))
 
 

@@ -329,9 +329,16 @@ class ParetoArchive:
             raise ValueError(f"data: malformed ParetoArchive data ({error!r})") from None
         points = np.stack([e.objectives for e in entries]) if entries else archive._objectives
         if points.shape[1] != archive.reward_dim:
-            raise ValueError(f"data: expected objectives of length {archive.reward_dim}")
-        if not _first_of_nondominated(points).all():
-            raise ValueError("data: the stored entries are not mutually non-dominated")
+            raise ValueError(
+                f"data: expected objectives of length {archive.reward_dim}, "
+                f"got length {points.shape[1]}"
+            )
+        kept = _first_of_nondominated(points)
+        if not kept.all():
+            raise ValueError(
+                "data: expected mutually non-dominated entries, "
+                f"got {int(np.count_nonzero(~kept))} dominated or repeated"
+            )
         if policy_states is not None:
             if len(policy_states) != len(entries):
                 raise ValueError(

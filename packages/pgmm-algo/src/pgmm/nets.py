@@ -496,7 +496,7 @@ class StackedPolicy(nn.Module):
         if set(state) != expected:
             missing, extra = sorted(expected - set(state)), sorted(set(state) - expected)
             raise ValueError(
-                f"state: keys do not match this stack (missing {missing}, extra {extra})"
+                f"state: expected the keys of this stack, got {missing} missing and {extra} extra"
             )
         with torch.no_grad():
             for name in (*self._param_names, *_BUFFERS):

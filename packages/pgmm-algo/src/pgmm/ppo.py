@@ -545,9 +545,11 @@ def ppo_update(
     if optimizer.param_groups[0]["params"][0] is not policy.policy_parameters[0]:
         raise ValueError("optimizer: expected an optimiser made by make_optimizer for this stack")
     size = s // config.num_minibatches
-    if size < (2 if config.normalize_advantages else 1):
+    need = 2 if config.normalize_advantages else 1
+    if size < need:
         raise ValueError(
-            f"batch: {s} samples per policy are too few for {config.num_minibatches} minibatches"
+            f"batch: expected at least {need * config.num_minibatches} samples per policy "
+            f"({need} per minibatch), got {s}"
         )
     with single_threaded_blas():
         return _ppo_update(policy, optimizer, batch, config, learning_rate, generator, size)

@@ -112,9 +112,9 @@ def choose_policies(
     Neither: ``count`` policies spread along the front (:func:`spread_indices`).
     """
     if len(archive) == 0:
-        raise ValueError("run: the archive is empty; there is no policy to show")
+        raise ValueError("run: expected an archive with a policy to show, got an empty archive")
     if ids is not None and weights is not None:
-        raise ValueError("policy: give policy ids or preference weights, not both")
+        raise ValueError("policy: expected policy ids or preference weights, got both")
     if ids is not None:
         by_id = {entry.id: i for i, entry in enumerate(archive.entries)}
         missing = [i for i in ids if i not in by_id]
@@ -202,7 +202,10 @@ class _Actor:
         from pgmm.nets import StackedPolicy
 
         if entry.policy_state is None:
-            raise ValueError(f"policy: archived policy #{entry.id} has no weights in policies.pt")
+            raise ValueError(
+                f"policy: expected the weights of archived policy #{entry.id} in policies.pt, "
+                "got none"
+            )
         self.entry = entry
         self.policy = StackedPolicy.from_states(
             [entry.policy_state], normalize_obs=normalize_obs, obs_clip=obs_clip
@@ -517,7 +520,7 @@ def render_policies(
     elif video_format not in ("gif", "mp4"):
         raise ValueError(f"video_format: expected 'gif' or 'mp4', got {video_format!r}")
     if video_format == "mp4" and not isinstance(out, str | os.PathLike):
-        raise ValueError("out: an mp4 is written to a path, not a file object")
+        raise ValueError("out: expected a path for an mp4, got a file object")
     names = list(objective_names) if objective_names else list(env_dims(env_id).objective_names)
 
     painter = _Painter(

@@ -441,7 +441,7 @@ class OptimizationGraph:
         """
         children = np.flatnonzero(self.parents >= 0)
         if children.size == 0:
-            raise ValueError("the graph has no training step to learn from yet")
+            raise ValueError("graph: expected at least one training step to learn from, got none")
         sources = self.parents[children]
         centre = self.objectives[node]
         while True:
