@@ -1,44 +1,11 @@
 """The PGMORL model variants, built from gymnasium's shipped MuJoCo assets.
 
-PGMORL (Xu et al., ICML 2020, repository ``mit-gfx/PGMORL``, ``environments/assets``) ships
-its own XML files, three of which current MuJoCo rejects (``coordinate="global"`` in hopper
-and walker2d, ``collision="predefined"`` in swimmer). Rather than ship converted copies, each
-function below loads gymnasium's stock asset (already converted to local coordinates) into a
-:class:`mujoco.MjSpec` and applies exactly the changes that separate PGMORL's file from the
-stock one, so that every change is visible here. Each change was checked against the reference
-XML; ``tests/envs/test_models.py`` checks the compiled results.
-
-=============  ==================================================================================
-robot          changes relative to gymnasium's asset
-=============  ==================================================================================
-half_cheetah   floor 80 x 80 (stock 40 x 40)
-hopper         default joint damping 40 (stock 1); hinge joint limits removed (stock ranges
-               -150..0, -150..0, -45..45 degrees); ctrlrange +-2, +-2, +-4 with gears 200, 200,
-               300 (stock +-1 and 200 each); foot body origin at the foot's centre; floor 80 x 80
-swimmer        gear 300 (stock 150)
-walker2d       default joint damping 3 (stock 0.1); geom density 1500 (stock 1000); both foot
-               body origins at the feet's centres; floor texture repeat 30 (stock 60)
-ant            gear 100 (stock 150); floor 300 x 300 (stock 40 x 40), texture repeat 75
-humanoid       floor 100 x 100 (stock 20 x 20), texture repeat 180; plus a sensor (see below)
-=============  ==================================================================================
-
-Two changes are not PGMORL's own:
-
-* ``half_cheetah``: the stock ``settotalmass="14"`` is deprecated in MuJoCo 4 (compiling it warns
-  and writes ``MUJOCO_LOG.TXT``), so it is applied after compiling with ``mj_setTotalmass`` and
-  ``mj_setConst``, which gives a bit-identical model (:func:`compile_model`).
-* ``humanoid``: a ``framelinacc`` sensor on the torso. It has no effect on the dynamics; it makes
-  every ``mj_forward`` call ``mj_rnePostConstraint``, so that ``data.cfrc_ext`` (part of the
-  observation) holds the contact forces in the single env and in the batched one alike.
-
-The foot change in hopper and walker2d moves only the body's frame: PGMORL wrote the foot's
-origin as the centre of its capsule, while gymnasium's conversion of gym's file put it at the
-capsule's front end on the ground. Geoms and joints stay where they are in the world, so the
-dynamics are unchanged and only ``data.xpos`` of the foot differs.
-
-Swimmer keeps gymnasium's joint names (``free_body_rot``, ``motor1_rot``, ``motor2_rot``;
-PGMORL: ``rot``, ``rot2``, ``rot3``), and gymnasium's ``contype="0"`` geoms reproduce
-``collision="predefined"`` with no contact pairs: nothing collides.
+PGMORL (Xu et al., ICML 2020, ``mit-gfx/PGMORL``, ``environments/assets``) ships XML files that
+current MuJoCo partly rejects. Each ``*_spec`` function below loads gymnasium's stock asset into
+a :class:`mujoco.MjSpec` and applies exactly the changes that separate PGMORL's file from it, so
+every change is visible in one function per robot; :func:`compile_model` compiles a spec. The
+table of changes, the two that are not PGMORL's own and why: the package README, "Models".
+``tests/envs/test_models.py`` checks the compiled results against PGMORL's XML.
 
 Examples
 --------

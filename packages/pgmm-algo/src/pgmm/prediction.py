@@ -6,40 +6,11 @@ preference ``ω`` is modelled by the monotonic hyperbolic function of the paper:
     Δ_i(ω_i) = d · (e^{a(ω_i − b)} − 1) / (e^{a(ω_i − b)} + 1) + c = d · tanh(a(ω_i − b) / 2) + c
 
 and the predicted objective vector of the task is ``F(π_θ) + Δ(ω)``. The four parameters are
-fitted per objective on the RL data buffer R of tuples ``(ω, F(π_θ), F(π_θi))`` with
-``scipy.optimize.least_squares`` (bounded, robust loss), with ``x = ω_i`` and
-``y = F_i(π_θi) − F_i(π_θ)``.
-
-Choices where the paper is silent (each is a keyword option):
-
-* **Scaling.** Improvements are measured in raw return units (hundreds to thousands). Before the
-  fit they are centred on their median and divided by a spread ``s`` (the interquartile range,
-  robust to outliers, falling back to the full range, then to 1), so that the bounds, the
-  initial guesses and the robust-loss threshold are dimensionless. The fitted ``c`` and ``d`` are
-  converted back, so every parameter and prediction is in raw units.
-  ``fit_hyperbolic(y_scale=...)`` and ``ImprovementModel(scale=...)`` replace the data-driven
-  ``s`` by a fixed scale.
-* **Bounds** (as in PGMORL's reference code, but relative to the data): ``a ∈ [0.1, 20]``
-  (increasing, from nearly linear to a step of width ~0.2 on the simplex); ``b`` within one unit
-  of the observed ``ω`` range; ``d ∈ [0, max(range(y), s)]`` (monotone non-decreasing, so more
-  weight never predicts less improvement, and the whole swing ``2d`` is at most twice the observed
-  range); ``c`` within ``d_max`` of the observed range of ``y``.
-* **Loss.** ``soft_l1`` with ``f_scale = 0.1 · s``: residuals beyond a tenth of the data's spread
-  count linearly, so a few failed adaptations do not bend the curve. PGMORL uses ``soft_l1`` with
-  ``f_scale = 20`` in raw units.
-* **Initial guess** (one start, from the data): ``b`` at the median of ``ω``, ``a = 5``, ``c`` the
-  straight-line fit at ``b``, ``d`` half the range of ``y`` if the line rises (a tenth of it
-  otherwise). In trials on noisy data with outliers, nine starts (``a`` in {1.5, 5, 15} by ``b``
-  at the quartiles) lowered the cost by more than 1 % in 1 fit of 200, for nine times the time.
-* **Degenerate data.** Four parameters need at least four distinct values of ``ω_i``. With two or
-  three, only ``c`` and ``d`` are fitted and the shape is fixed (``b`` at the middle of the
-  observed ``ω``, ``a = 2 / span``: a gentle curve through the data that saturates, rather than
-  extrapolating linearly without bound); with one, the model is the constant robust-mean
-  improvement (``d = 0``). The kind of model used is reported in :attr:`HyperbolicFit.kind`.
-* **Recency.** The meta-policy changes every iteration, so old tuples describe an older policy:
-  :class:`ImprovementModel` fits only the tuples of the most recent ``window`` iterations
-  (default 3), reaching further back only until the data cover ``min_preferences`` distinct
-  preferences.
+fitted per objective (:func:`fit_hyperbolic`) on the RL data buffer R (:class:`TaskBuffer`) of
+tuples ``(ω, F(π_θ), F(π_θi))``, with ``x = ω_i`` and ``y = F_i(π_θi) − F_i(π_θ)``;
+:class:`ImprovementModel` fits the recent tuples and predicts. Scaling, bounds, loss, initial
+guess and degenerate data, where the paper is silent: the package README, "The improvement
+model Δ".
 """
 
 from __future__ import annotations

@@ -1,40 +1,11 @@
 """NSGA-II (Deb et al., 2002) over a population of PPO policies, each with its own preference.
 
-The paper names NSGA-II as future work ("It would be interesting to examine the performance of
-more MOEAs, e.g., NSGA-II"); this is one way to run it with the same PPO core, evaluation and
-step accounting as the other algorithms. The genome of an individual is a policy (weights,
-normalisers and Adam moments) together with the preference ω it is refined on; ω travels with its
-policy through selection.
-
-Scheme:
-
-1. **Initial population.** N random policies with N evenly spread preferences
-   (``mo_metrics.uniform_weights``), evaluated once (evaluation steps, not learning steps).
-2. **Variation** (mutation only: crossover of network weights has no meaning for these policies,
-   and a crossover of preferences alone would be one more perturbation of ω). Every parent
-   produces exactly one offspring, so no mating selection is needed: the offspring is a copy of
-   the parent trained with PPO for ``refine_steps`` env steps on the mutated preference
-   ``ω' = Π(ω + σ·(ε − ε̄))``, ``ε ~ N(0, I_m)``, ``ε̄`` its mean (a Gaussian step within the
-   simplex's plane, σ = ``mutation_scale``) and ``Π`` the Euclidean projection onto the
-   probability simplex (:func:`mutate_preferences`, :func:`project_to_simplex`). All N offspring
-   train in one stacked network, one batched PPO iteration at a time.
-3. **Evaluation.** Offspring are evaluated after their last PPO iteration; parents keep the
-   objective vectors measured when they were offspring (elitism as in NSGA-II: a survivor is not
-   re-evaluated, which also saves N evaluations per generation).
-4. **Survival.** The next N parents are chosen from the 2N parents and offspring by
-   non-dominated sorting (:func:`nondominated_ranks`, that is ``mo_metrics.pareto_rank``) and,
-   within the last front that fits only in part, by descending crowding distance
-   (:func:`crowding_distance`); remaining ties go to the earlier individual, parents before
-   offspring (:func:`nsga2_survivors`).
-
-After every PPO iteration the N offspring are evaluated and offered to the Pareto archive, as for
-every algorithm here, so intermediate policies count too. One ``iterate()`` is one PPO iteration;
-a generation is ``max(1, round(refine_steps / steps_per_task))`` of them.
-
-Defaults are ours (NSGA-II has no reference setup for this problem): N = 6 like the other
-algorithms' n; ``refine_steps`` 40,960 (20 PPO iterations with the default ``PPOConfig``, a
-quarter of PGMORL's steps between two selections, so that a 30M-step run has about 120
-generations); σ = 0.1, a step of about ±0.07 in each weight for two objectives.
+The paper's future work ("It would be interesting to examine the performance of more MOEAs,
+e.g., NSGA-II"), on the same PPO core, evaluation and step accounting as the other algorithms:
+an individual is a policy with the preference ω it is refined on; every parent makes one
+offspring by PPO on a mutated ω (:func:`mutate_preferences`), and the next parents are the
+2N's best by non-dominated sorting and crowding distance (:func:`nsga2_survivors`). The scheme
+step by step and its defaults: the package README, "NSGA-II".
 """
 
 from __future__ import annotations

@@ -13,45 +13,9 @@ One call of :meth:`PGMetaMORL.iterate` is one pass of Algorithm 2's while loop::
     16:      {ω_i} <- Task Selection (Algorithm 4)
 
 All n adapted policies (and all n·M augmented ones) live in one stacked network, so each of
-these lines is one batched rollout or one batched update.
-
-Choices where the paper leaves room (each is a config field of
-:class:`~pgmm.config.PGMetaMORLConfig` or :class:`~pgmm.config.RunConfig`):
-
-* **F(·)** is measured by deterministic evaluation episodes, raw undiscounted returns, as PGMORL
-  does (``objective_estimate='evaluate'``; the steps are counted as evaluation steps, never as
-  learning steps): F(π_θ) after each meta-update, F(π_θi) after sampling D_i. With
-  ``'rollout'``, F(π_θ) comes from D and F(π_θi) from D_i (the first episode of each env copy:
-  stochastic actions, no evaluation steps for these), and task selection predicts from θ as it
-  was before its update. Augmented policies have sampled nothing, so they are evaluated either
-  way before entering the archive.
-* **Adaptation (Eq. 1)** "θ_i = argmax L_ω(θ') from θ" is ``adaptation_updates`` full PPO updates
-  (epochs × minibatches) on D, from θ, with a fresh Adam per iteration.
-* **Meta-update (Eq. 2)** is a PPO update of θ on the adapted policies' data D_i, off-policy
-  through the importance ratio π_θ/π_θi, with the adapted critics' advantages scalarised by each
-  sample's own ω_i (see :mod:`pgmm.algorithms.meta_rl`). It is first-order: no gradient flows
-  through the adaptation, whose second-order terms would need the Hessian of n PPO updates
-  through minibatch Adam steps; this keeps an iteration one batched update.
-* **Algorithm 3** takes M random preferences per adapted policy and one pass
-  (``augment_epochs``) over D_i for each. "Without additional interactions", their F is the
-  first-order (TRPO/PPO surrogate) estimate F(π_θi) + T·mean[(ρ − 1)·A] on D_i, where ρ is the
-  new/old likelihood ratio, A the per-objective advantage in reward units and T the episode
-  length; these estimates feed the buffer R. So that the archive only ever holds measured
-  objective vectors, the augmented policies whose estimate would enter the front are then
-  evaluated (counted as evaluation steps) and enter P with their measured F. With
-  ``augment_estimate='evaluate'`` every augmented policy is evaluated and R gets measured values.
-* **The buffer R** holds, as Algorithms 2-3 say, two kinds of tuples: (ω_i, F(π_θ), F(π_θi)),
-  the improvement of an adaptation from θ, and Algorithm 3's (ω_j, F(π_θi), F(π_θij)), the
-  improvement of one more step from an adapted policy (n·M of them per iteration against n).
-  The model fitted on both predicts F(π_θ) + Δ(ω) for the next adaptation from θ; with the
-  robust loss, a minority kind can be discounted as outliers. ``prediction_data='adaptation'``
-  (or ``augment_preferences=0``) fits Δ on the first kind only, the improvement that task
-  selection predicts; the package README compares the two.
-* **Improvement model**: fitted on the tuples of the last ``prediction_window`` iterations,
-  because the meta-policy, and with it the improvement it can make, changes every iteration.
-* **Task selection** predicts F(π_θ) + Δ(ω) from the updated meta-policy's measured F, over 2M
-  candidates; H and S are computed on objectives normalised as :mod:`pgmm.selection` documents.
-  When no candidate is predicted to improve the archive, the next tasks are spread evenly.
+these lines is one batched rollout or one batched update. The choices the paper leaves open
+(how F is measured, Eq. 1 and 2 as PPO updates, Algorithm 3's estimate, what R holds), each a
+config field: the package README, "PG-Meta-MORL".
 """
 
 from __future__ import annotations

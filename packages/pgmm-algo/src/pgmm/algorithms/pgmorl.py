@@ -2,82 +2,12 @@
 
 "Prediction-Guided Multi-Objective Reinforcement Learning for Continuous Robot Control" (ICML
 2020), the algorithm PG-Meta-MORL builds on, as its reference implementation (mit-gfx/PGMORL,
-``morl/``) runs it, written with this package's pieces:
-
-1. **Warm-up.** n policies start from random weights, one per evenly spread preference
-   (``mo_metrics.uniform_weights``; for m = 2 and n = 6 this is PGMORL's grid of step 0.2, for
-   m = 3 and n = 15 its lattice of step 0.25), and are trained with PPO for ``warmup_steps``
-   env steps each.
-2. **Evolution.** Then, generation after generation:
-
-   a. *Performance buffers* (the population). The objective space is split by direction into
-      buckets: for m = 2, ``num_buffers`` equal angular sectors of the quadrant (the angle of
-      ``F − r`` from the second objective's axis); for m ≥ 3, the nearest (largest dot
-      product) of the directions of the simplex lattice of step ``1 / (num_buffers − 1)``.
-      Only points with every ``F_i − r_i > 1e-7`` enter a bucket, and each bucket keeps the
-      ``buffer_size`` points farthest from the reference point ``r`` (ties keep the older).
-      The population is what the buckets hold, re-bucketed from population ∪ offspring after
-      every generation (:func:`performance_buffers`).
-   b. *Candidates.* For each population member, ``weight_candidates`` preferences around the
-      preference that produced it (:func:`candidate_weights`): for m = 2, evenly spaced angles
-      within ±π/4 of its direction, inside the quadrant; for m ≥ 3, that preference itself and
-      then lattice weights (step ``1 / candidate_divisions``) in random order whose angle to it
-      is below π/4. Preferences already tried from the same policy are left out.
-   c. *Prediction.* For each candidate (policy, ω), ``F(policy) + Δ(ω)``, one hyperbolic
-      :func:`~pgmm.prediction.fit_hyperbolic` per objective on the training history of the
-      policy's neighbourhood (:meth:`OptimizationGraph.samples_around`): every past training
-      step (F before → F after, with preference ω) whose starting point ``F_i`` lies within
-      ``threshold · |F_c|`` of the member's ``F_c`` in every objective, weighted by
-      ``exp(−½ (‖(F_i − F_c) / |F_c|‖ / σ)²)``; threshold and σ double together until the data
-      holds four distinct preferences (or the whole history).
-   d. *Selection.* Greedily, n (policy, ω) pairs maximising ``H − η·S`` of the external archive
-      with the predicted points inserted (:func:`pgmm.selection.select_tasks` over the pairs'
-      precomputed predictions; each pair at most once).
-   e. *Training.* The n selected policies, each copied with its Adam moments and normalisers
-      (a policy picked twice is trained twice, independently), are trained with PPO on their
-      preferences for ``update_steps`` env steps each, all n in one stacked network: one
-      batched :meth:`~pgmm.workbench.Workbench.ppo_iteration` per iteration.
-
-After every PPO iteration all n policies are evaluated and offered to the external Pareto archive
-(PGMORL's EP, which gets every intermediate policy). Every ``update_steps`` (also within the
-warm-up, and at its end) each policy's state becomes an *offspring*: a node of the
-:class:`OptimizationGraph` (the data of 2c) and a candidate for the population (2a).
-
-Defaults are PGMORL's (``morl/arguments.py`` and ``scripts/*.py``):
-
-* ``num_tasks`` 6 for two objectives, 15 for three (``--num-tasks``, the warm-up grid of
-  ``--delta-weight`` 0.2 and 0.25).
-* ``warmup_steps`` 655,360 and ``update_steps`` 163,840 env steps per policy: ``--warm-up-iterations
-  80`` and ``--rl-update-num 20`` (HalfCheetah, Walker2d, Ant, Hopper-v2) of 2048 steps × 4
-  processes each. The other scripts scale both with the budget (Swimmer 40/10, Humanoid and
-  Hopper-v3 200/40). Counted in env steps, they are converted to iterations of our
-  ``PPOConfig.steps_per_task`` (320 and 80 with its default 2048), so the schedule is PGMORL's
-  whatever the rollout length.
-* ``num_buffers`` 100 for two objectives, 20 for three; ``buffer_size`` 2
-  (``--pbuffer-num``, ``--pbuffer-size``).
-* ``weight_candidates`` 7 (``--num-weight-candidates``); ``candidate_divisions`` 8, i.e.
-  ``--delta-weight / 2`` = 0.125 of the three-objective script.
-* ``eta`` 1 for two objectives and 10⁶ for three, on raw returns (``--sparsity``), hence
-  ``metric_units="raw"``; ``"normalised"`` uses the dimensionless units of
-  :mod:`pgmm.selection` that PG-Meta-MORL uses (then give ``eta`` in [0, 1]).
-* ``neighbourhood_threshold`` 0.1 and ``neighbourhood_sigma`` 0.03 (``predict_hyperbolic``).
-
-Where this implementation differs, and why:
-
-* The hyperbolic fit is the package's :func:`~pgmm.prediction.fit_hyperbolic` (bounds, scaling
-  and robust-loss threshold relative to the data, see :mod:`pgmm.prediction`) instead of
-  PGMORL's fixed raw-unit bounds and ``f_scale = 20``; the neighbourhood coefficient multiplies
-  each residual as in PGMORL (``sample_weight = coefficient²``).
-* PGMORL doubles threshold and σ without end for two objectives (up to threshold 1 for three);
-  here the doubling stops once the whole history is in the neighbourhood, and ``|F_c|`` is
-  floored at 1e-8 so that a zero objective does not empty the neighbourhood.
-* Degenerate cases PGMORL leaves to chance: if no offspring has every objective above ``r``
-  (early training where objectives start negative), the buckets are empty and the population is
-  the generation's n offspring; if fewer than n candidate pairs exist, the picks are repeated in
-  order to fill the n slots; with no candidate at all the n policies continue on their
-  preferences. Each iteration then still costs exactly n rollouts.
-* One ``iterate()`` is one PPO iteration (n rollouts), so the budget is used to within one
-  iteration and a run can stop or resume between any two.
+``morl/``) runs it: a warm-up of n policies on evenly spread preferences, then generations of
+performance buffers (:func:`performance_buffers`), candidate preferences
+(:func:`candidate_weights`), hyperbolic prediction on each policy's neighbourhood
+(:class:`OptimizationGraph`), greedy ``H − η·S`` selection and n PPO trainings in one stacked
+network. The scheme step by step, PGMORL's defaults and where this differs: the package README,
+"PGMORL".
 """
 
 from __future__ import annotations
