@@ -91,7 +91,7 @@ def run_morl_baselines(args: argparse.Namespace, out: Path) -> dict:
         "--seed", str(args.seed),
         "--episodes", str(args.episodes),
         "--out", str(result),
-    ]  # fmt: skip
+    ]  # flags beside their values  # fmt: skip
     _timed(cmd, out / "morl-baselines.log", env)
     record = json.loads(result.read_text(encoding="utf-8"))
     record["hypervolume"], record["front_size"] = hypervolume(record["objectives"])
@@ -106,7 +106,7 @@ def run_pgmm(args: argparse.Namespace, out: Path, algo: str) -> dict:
         sys.executable, "-m", "pgmm", "train", "--algo", algo, "--preset", "paper",
         "--env", args.env, "--total-steps", str(args.total_steps), "--seed", str(args.seed),
         "--out", str(folder), "--quiet", "--no-tensorboard",
-    ]  # fmt: skip
+    ]  # flags beside their values  # fmt: skip
     if algo == "pgmorl":
         warmup, evolutionary = schedule(args.total_steps)
         cmd += ["--warmup-steps", str(warmup * STEPS_PER_ITERATION)]

@@ -161,9 +161,12 @@ def test_table_only_needs_an_existing_folder(tmp_path):
 
 def test_a_benchmark_folder_with_other_settings_is_refused(tmp_path):
     kwargs = dict(
-        envs=["mo-ToyPointMass-v0"], algos=["ra"], seeds=1, ppo_overrides=TINY_PPO,
+        envs=["mo-ToyPointMass-v0"],
+        algos=["ra"],
+        seeds=1,
+        ppo_overrides=TINY_PPO,
         algorithm_configs={"ra": RAConfig(num_tasks=3)},
-    )  # fmt: skip
+    )
     run_bench(make_plan(total_steps=192, **kwargs), tmp_path, log=lambda _: None)
     with pytest.raises(ValueError, match="holds a run with other settings"):
         run_bench(make_plan(total_steps=384, **kwargs), tmp_path, log=lambda _: None)

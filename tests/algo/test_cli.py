@@ -13,7 +13,7 @@ TINY = [
     "--steps-per-task", "64", "--num-envs", "2", "--update-epochs", "1",
     "--num-minibatches", "2", "--num-tasks", "3", "--candidates", "8",
     "--augment-preferences", "2",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +22,7 @@ def trained_run(tmp_path_factory):
     code = main(
         ["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "1.024e3", "--out", str(out),
          "--quiet", *TINY]
-    )  # fmt: skip
+    )  # flags beside their values  # fmt: skip
     assert code == 0
     return out
 
@@ -40,7 +40,7 @@ def test_train_output(tmp_path, capsys):
     code = main(
         ["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "512", "--out",
          str(tmp_path / "r"), "--quiet", "--seed", "3", *TINY]
-    )  # fmt: skip
+    )  # flags beside their values  # fmt: skip
     assert code == 0
     captured = capsys.readouterr()
     assert "Pareto front" in captured.out
@@ -77,7 +77,7 @@ def test_toml_config_and_command_line_precedence(tmp_path):
         (["train", "--resume", "/nonexistent/run"], "is not a folder"),
         (["eval", "/nonexistent/run"], "is not a folder"),
     ],
-)  # fmt: skip
+)  # one case a line: argv, then the message  # fmt: skip
 def test_bad_input_is_named_before_any_work(argv, message, capsys):
     assert main(argv) == 2
     assert message in capsys.readouterr().err
@@ -101,7 +101,7 @@ def test_adapt_from_the_meta_policy_and_from_scratch(trained_run, tmp_path, caps
     for init in ("meta", "random"):
         save = tmp_path / f"{init}.pt"
         argv = ["adapt", str(trained_run), "--weights", "0.3,0.7", "--iterations", "2",
-                "--init", init, "--save", str(save)]  # fmt: skip
+                "--init", init, "--save", str(save)]  # flags beside their values  # fmt: skip
         assert main(argv) == 0
         out = capsys.readouterr().out
         assert "objective vector:" in out
@@ -132,7 +132,7 @@ def test_envs_lists_the_seven_benchmarks(capsys):
 
 def test_train_on_a_real_env(tmp_path, capsys):
     argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "512", "--out",
-            str(tmp_path / "c"), "--quiet", *TINY]  # fmt: skip
+            str(tmp_path / "c"), "--quiet", *TINY]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "hypervolume" in out
@@ -158,7 +158,7 @@ def test_resume_keeps_the_new_budget_and_refuses_other_changes(tmp_path, capsys)
 
 def test_a_diverged_run_ends_with_a_message_not_a_traceback(tmp_path, capsys):
     argv = ["train", "--env", "mo-ToyNaN-v0", "--algo", "ra", "--total-steps", "2048",
-            "--out", str(tmp_path / "nan"), "--quiet", *TINY[:8]]  # fmt: skip
+            "--out", str(tmp_path / "nan"), "--quiet", *TINY[:8]]  # flags beside their values  # fmt: skip
     assert main(argv) == 1
     err = capsys.readouterr().err
     assert "training stopped:" in err
@@ -173,7 +173,7 @@ def test_eval_reproduces_the_archived_objectives(tmp_path, normalize, capsys):
 
     out = tmp_path / "c"
     argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "512", "--out", str(out),
-            "--quiet", normalize, *TINY]  # fmt: skip
+            "--quiet", normalize, *TINY]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     stored = json.loads((out / "archive.json").read_text())["entries"]
     again = evaluate_run(RunFolder.open(out))
@@ -192,8 +192,11 @@ def _imported_modules(*args: str) -> set[str]:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     done = subprocess.run(
         [sys.executable, "-X", "importtime", "-m", "pgmm", *args],
-        capture_output=True, text=True, env=env, check=True,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    )
     names = [line.rsplit("|", 1)[-1].strip() for line in done.stderr.splitlines()]
     return {name for name in names if name and not name.startswith("import time")}
 

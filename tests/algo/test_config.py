@@ -66,9 +66,17 @@ def test_every_algorithm_trains_15_tasks_on_three_objectives_unless_told(cls, fi
 
 @pytest.mark.parametrize(
     "cls",
-    [PPOConfig, RunConfig, PGMetaMORLConfig, RAConfig, MOEADConfig, MetaMORLConfig, PGMORLConfig,
-     NSGA2Config],
-)  # fmt: skip
+    [
+        PPOConfig,
+        RunConfig,
+        PGMetaMORLConfig,
+        RAConfig,
+        MOEADConfig,
+        MetaMORLConfig,
+        PGMORLConfig,
+        NSGA2Config,
+    ],
+)
 def test_every_field_has_a_one_line_doc(cls):
     docs = field_docs(cls)
     assert set(docs) == {f.name for f in dataclasses.fields(cls)}

@@ -74,9 +74,13 @@ def test_a_grid_may_resume_with_other_threads_but_not_other_settings(tmp_path):
     assert len(finished) == 2
     assert not todo
     other = make_plan(
-        envs=list(plan.envs), algos=["ra"], seeds=1, total_steps=768,
-        ppo_overrides=TINY_PPO, algorithm_configs={"ra": RAConfig(num_tasks=3)},
-    )  # fmt: skip
+        envs=list(plan.envs),
+        algos=["ra"],
+        seeds=1,
+        total_steps=768,
+        ppo_overrides=TINY_PPO,
+        algorithm_configs={"ra": RAConfig(num_tasks=3)},
+    )
     with pytest.raises(ValueError, match="holds a run with other settings"):
         grid_runs(other, tmp_path)
 
@@ -124,12 +128,21 @@ def test_the_progress_line_counts_runs_and_steps(tmp_path):
 
 
 def test_run_files_round_trip_in_a_resumable_order(tmp_path):
-    settings = Settings("ra", RunConfig(env_id="mo-ToyPointMass-v0", total_steps=384),
-                        PPOConfig(**TINY_PPO), RAConfig(num_tasks=3))  # fmt: skip
+    settings = Settings(
+        "ra",
+        RunConfig(env_id="mo-ToyPointMass-v0", total_steps=384),
+        PPOConfig(**TINY_PPO),
+        RAConfig(num_tasks=3),
+    )
     train(settings, tmp_path / "a", progress="none", tensorboard=False)
     files = read_run_files(tmp_path / "a")
-    assert set(files) == {"config.json", "metrics.csv", "archive.json", "policies.pt",
-                          "checkpoint.pt"}  # fmt: skip
+    assert set(files) == {
+        "config.json",
+        "metrics.csv",
+        "archive.json",
+        "policies.pt",
+        "checkpoint.pt",
+    }
     files["done.json"] = b"{}\n"
     write_run_files(tmp_path / "b", files, last=("done.json",))
     assert read_run_files(tmp_path / "b") == files
@@ -156,8 +169,12 @@ def test_physics_threads_reach_the_vector_env_and_do_not_change_the_run():
         bench.close()
     archives = []
     for threads in (1, 2):
-        settings = Settings("ra", RunConfig(env_id="mo-HalfCheetah-v2", total_steps=384,
-                            threads=threads), PPOConfig(**TINY_PPO), RAConfig(num_tasks=3))  # fmt: skip
+        settings = Settings(
+            "ra",
+            RunConfig(env_id="mo-HalfCheetah-v2", total_steps=384, threads=threads),
+            PPOConfig(**TINY_PPO),
+            RAConfig(num_tasks=3),
+        )
         archive = train(settings, None, progress="none").archive
         archives.append(archive.objectives.tolist())
     assert archives[0] == archives[1]
@@ -213,7 +230,7 @@ def test_resume_may_change_the_threads(tmp_path, capsys):
     out = str(tmp_path / "r")
     argv = ["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "384", "--out", out,
             "--quiet", "--algo", "ra", "--num-tasks", "3", "--steps-per-task", "64",
-            "--num-envs", "2", "--update-epochs", "1", "--num-minibatches", "2"]  # fmt: skip
+            "--num-envs", "2", "--update-epochs", "1", "--num-minibatches", "2"]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     assert main(["train", "--resume", out, "--threads", "2", "--total-steps", "768"]) == 0
     config = json.loads((tmp_path / "r" / "config.json").read_text())["config"]

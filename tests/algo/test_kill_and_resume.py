@@ -23,7 +23,7 @@ ARGS = [
     "--steps-per-task", "64", "--num-envs", "2", "--update-epochs", "1",
     "--num-minibatches", "2", "--num-tasks", "3", "--candidates", "8",
     "--augment-preferences", "2",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 
 
 def _pgmm(*argv: str) -> list[str]:

@@ -47,8 +47,11 @@ def test_the_table_holds_pgmorls_script_values(env_id):
         2048,
     )
     assert (s.gamma, s.eval_num, s.warm_up_iterations, s.rl_update_num) == (
-        gamma, evals, warmup, update
-    )  # fmt: skip
+        gamma,
+        evals,
+        warmup,
+        update,
+    )
     assert (s.delta_weight, s.pbuffer_num, s.pbuffer_size, s.sparsity) == (delta, pbuffers, 2, eta)
     assert s.num_weight_candidates == 7
     assert s.samples_per_task == processes * 2048
@@ -149,7 +152,7 @@ def test_dry_run_prints_the_resolved_config_and_writes_nothing(capsys, tmp_path,
     small = _dry_run(
         capsys, "--env", "mo-Hopper-v3", "--preset", "paper", "--num-tasks", "10",
         "--total-steps", "1e6", "--algo", "ra",
-    )  # fmt: skip
+    )  # flags beside their values  # fmt: skip
     assert (small["algo"], small["algorithm"]["num_tasks"]) == ("ra", 10)
     assert small["run"]["total_steps"] == 1_000_000
     assert small["ppo"]["steps_per_task"] == 8192

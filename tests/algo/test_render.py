@@ -23,7 +23,7 @@ from pgmm.runs import RunFolder
 TINY_RA = [
     "--algo", "ra", "--num-tasks", "6", "--steps-per-task", "64", "--num-envs", "2",
     "--update-epochs", "1", "--num-minibatches", "2", "--no-tensorboard",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,7 @@ def cheetah_run(tmp_path_factory):
     """A real mo-HalfCheetah-v2 run folder with a few archived policies."""
     out = tmp_path_factory.mktemp("render") / "run"
     argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "768", "--out", str(out),
-            "--quiet", *TINY_RA]  # fmt: skip
+            "--quiet", *TINY_RA]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     return out
 
@@ -184,7 +184,7 @@ def test_mp4_has_the_frames_and_a_macroblock_aligned_size(cheetah_run, tmp_path)
 def test_cli_render(cheetah_run, tmp_path, capsys):
     out = tmp_path / "cli.gif"
     argv = ["render", str(cheetah_run), "--count", "2", "--size", "40x30", "--max-steps", "6",
-            "--every", "3", "--out", str(out)]  # fmt: skip
+            "--every", "3", "--out", str(out)]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert f"wrote {out} (3 frames" in text

@@ -19,7 +19,7 @@ from pgmm.report import is_bench_folder, write_report
 TINY_RA = [
     "--algo", "ra", "--num-tasks", "6", "--steps-per-task", "64", "--num-envs", "2",
     "--update-epochs", "1", "--num-minibatches", "2", "--no-tensorboard",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 
 
 class _Page(HTMLParser):
@@ -85,7 +85,7 @@ def _self_contained(page):
 def cheetah_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("report") / "run"
     argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "768", "--out", str(out),
-            "--quiet", *TINY_RA]  # fmt: skip
+            "--quiet", *TINY_RA]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     return out
 
@@ -135,13 +135,17 @@ def test_bench_report_has_the_ranked_table_and_the_fronts_of_every_env(tmp_path)
         algos=["ra", "moead"],
         seeds=1,
         total_steps=384,
-        ppo_overrides={"steps_per_task": 64, "num_envs": 2, "update_epochs": 1,
-                       "num_minibatches": 2},
+        ppo_overrides={
+            "steps_per_task": 64,
+            "num_envs": 2,
+            "update_epochs": 1,
+            "num_minibatches": 2,
+        },
         algorithm_configs={
             "ra": RAConfig(num_tasks=3),
             "moead": MOEADConfig(num_tasks=3, neighbourhood=2, share_interval=1),
         },
-    )  # fmt: skip
+    )
     run_bench(plan, tmp_path / "bench", log=lambda _: None)
     assert is_bench_folder(tmp_path / "bench")
     out = write_report(tmp_path / "bench", tmp_path / "bench.html")
@@ -178,7 +182,7 @@ def test_report_refuses_what_it_cannot_read(tmp_path, capsys):
 def test_three_objectives_show_every_pair_of_objectives(tmp_path):
     run = tmp_path / "run3"
     argv = ["train", "--env", "mo-ToyPointMass3-v0", "--total-steps", "384", "--out", str(run),
-            "--quiet", *TINY_RA]  # fmt: skip
+            "--quiet", *TINY_RA]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     page = _parse(write_report(run, tmp_path / "r3.html", animations=0))
     front_w, front_h = _decode(page.images[0])[1]

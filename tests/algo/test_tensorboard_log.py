@@ -14,7 +14,7 @@ from pgmm.tensorboard_log import resolve_log_dir, scalar_tag
 TOY = [
     "--env", "mo-ToyPointMass-v0", "--algo", "ra", "--num-tasks", "3", "--steps-per-task", "64",
     "--num-envs", "2", "--update-epochs", "1", "--num-minibatches", "2", "--quiet",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 
 
 def test_where_the_logs_go():
@@ -83,7 +83,7 @@ def test_an_explicit_folder_and_a_resumed_run_log_each_iteration_once(tmp_path):
 
     run, board = tmp_path / "run", tmp_path / "tb"
     assert main(["train", *TOY, "--total-steps", "384", "--out", str(run),
-                 "--tensorboard", str(board)]) == 0  # fmt: skip
+                 "--tensorboard", str(board)]) == 0  # flags beside their values  # fmt: skip
     assert not (run / "tensorboard").exists()
     first = _metrics(run)
     # as if a killed process had logged an iteration its checkpoint never got

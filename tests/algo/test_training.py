@@ -210,16 +210,24 @@ def test_objective_estimate_from_rollouts():
     )
     measured = train(rollout_settings, None, progress="none")
     evaluated = train(
-        Settings(base.algo, RunConfig(env_id=base.run.env_id, total_steps=1536),
-                 rollout_settings.ppo, base.algorithm),
-        None, progress="none",
-    )  # fmt: skip
+        Settings(
+            base.algo,
+            RunConfig(env_id=base.run.env_id, total_steps=1536),
+            rollout_settings.ppo,
+            base.algorithm,
+        ),
+        None,
+        progress="none",
+    )
     assert_valid_archive(measured.archive)
     # the meta-policy and the adapted policies are measured from their own rollouts
     assert measured.eval_steps < evaluated.eval_steps
     with pytest.raises(ValueError, match="'rollout' is supported by pg-meta-morl only"):
-        train(Settings("ra", rollout_settings.run, TINY_PPO, RAConfig(num_tasks=3)), None,
-              progress="none")  # fmt: skip
+        train(
+            Settings("ra", rollout_settings.run, TINY_PPO, RAConfig(num_tasks=3)),
+            None,
+            progress="none",
+        )
 
 
 def test_augment_estimate_evaluate_measures_every_augmented_policy():
@@ -236,8 +244,12 @@ def test_augment_estimate_evaluate_measures_every_augmented_policy():
 
 
 def test_meta_morl_refuses_a_budget_without_room_for_its_meta_phase():
-    s = Settings("meta-morl", RunConfig(env_id="mo-ToyPointMass-v0", total_steps=300), TINY_PPO,
-                 MetaMORLConfig(num_tasks=3, finetune_tasks=3, finetune_fraction=0.5))  # fmt: skip
+    s = Settings(
+        "meta-morl",
+        RunConfig(env_id="mo-ToyPointMass-v0", total_steps=300),
+        TINY_PPO,
+        MetaMORLConfig(num_tasks=3, finetune_tasks=3, finetune_fraction=0.5),
+    )
     with pytest.raises(ValueError, match="meta phase of meta-morl"):
         train(s, None, progress="none")
 

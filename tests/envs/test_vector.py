@@ -130,9 +130,13 @@ def test_make_vec_returns_the_batched_env():
     assert envs.max_episode_steps == 500
     assert envs.num_threads == 2
     envs = gymnasium.make_vec(
-        "mo-Humanoid-v2", num_envs=2, autoreset_mode="SameStep", num_threads=1,
-        max_episode_steps=7, reset_noise_scale=0.0,
-    )  # fmt: skip
+        "mo-Humanoid-v2",
+        num_envs=2,
+        autoreset_mode="SameStep",
+        num_threads=1,
+        max_episode_steps=7,
+        reset_noise_scale=0.0,
+    )
     assert envs.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
     assert (envs.num_threads, envs.max_episode_steps, envs.reset_noise_scale) == (1, 7, 0.0)
 

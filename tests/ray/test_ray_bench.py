@@ -25,7 +25,7 @@ SEEDS = (0, 1)
 GRID = [
     "--envs", ",".join(ENVS), "--algos", ",".join(ALGOS), "--seeds", str(len(SEEDS)),
     "--total-steps", "1792", "--steps-per-task", "64",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 RUNS = [f"runs/{env}/{algo}/s{seed}" for env in ENVS for algo in ALGOS for seed in SEEDS]
 # What a run's done.json says about its results (not how it got there).
 RESULT_KEYS = ("hypervolume", "sparsity", "archive_size", "learning_steps", "eval_steps")
@@ -182,9 +182,12 @@ def test_an_interrupted_driver_resumes_without_redoing_finished_runs(
 def test_more_threads_than_any_node_has_is_refused(ray_cluster, tmp_path):
     command = _bench(tmp_path / "b", "--backend", "ray", "--address", ray_cluster.address)
     done = subprocess.run(
-        [*command, "--threads", "3"], env=ray_cluster.env, capture_output=True, text=True,
+        [*command, "--threads", "3"],
+        env=ray_cluster.env,
+        capture_output=True,
+        text=True,
         timeout=300,
-    )  # fmt: skip
+    )
     assert done.returncode == 2, done.stderr
     assert (
         "pgmm bench: error: --threads: each run asks for 3 CPUs, more than the largest node "
