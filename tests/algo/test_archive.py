@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from pgmm.archive import ArchiveEntry, ParetoArchive
@@ -90,7 +90,6 @@ def test_entries_copy_and_freeze_their_arrays():
 points_2d = st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6)), min_size=1, max_size=12)
 
 
-@settings(max_examples=60, deadline=None)
 @given(batches=st.lists(points_2d, min_size=1, max_size=5), m3=st.booleans())
 def test_archive_equals_the_front_of_everything_offered(batches, m3):
     # Small integer grids make ties, duplicates and dominance chains frequent.

@@ -11,14 +11,12 @@ from itertools import pairwise
 import hypothesis.extra.numpy as hnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 hv = importlib.import_module("mo_metrics.hypervolume")
 ls = importlib.import_module("mo_metrics._limit_sets")
 dom = importlib.import_module("mo_metrics.dominance")
-
-FAST = settings.get_profile("mo-metrics")
 
 
 def slicing_oracle(points, ref):
@@ -69,7 +67,6 @@ def test_hypervolume_algorithms_agree(m, n):
             assert value == pytest.approx(expected, rel=1e-12), name
 
 
-@FAST
 @given(
     st.integers(2, 5).flatmap(
         lambda m: hnp.arrays(
@@ -109,7 +106,6 @@ def test_3d_contribution_sweep_is_leave_one_out(n):
         np.testing.assert_allclose(got, leave_one_out(inside, ref), rtol=1e-10, atol=1e-12)
 
 
-@FAST
 @given(
     hnp.arrays(
         np.float64,

@@ -3,12 +3,10 @@
 import hypothesis.extra.numpy as hnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from mo_metrics import is_nondominated, pareto_front, pareto_rank
-
-FAST = settings.get_profile("mo-metrics")
 
 
 def brute_force(points, keep_duplicates):
@@ -84,14 +82,12 @@ def test_empty_inputs():
     assert pareto_front(np.empty((0, 3))).shape == (0, 3)
 
 
-@FAST
 @given(clouds(), st.booleans())
 def test_matches_brute_force(points, keep_duplicates):
     got = is_nondominated(points, keep_duplicates=keep_duplicates)
     np.testing.assert_array_equal(got, brute_force(points, keep_duplicates))
 
 
-@FAST
 @given(clouds())
 def test_front_is_mutually_nondominated_and_idempotent(points):
     front = pareto_front(points)
@@ -155,13 +151,11 @@ def test_pareto_rank_edge_cases():
     assert pareto_rank([[1, 1, 0], [1, 1, 1], [1, 0, 1]]).tolist() == [1, 0, 1]
 
 
-@FAST
 @given(clouds(max_m=6, max_n=40))
 def test_pareto_rank_matches_brute_force(points):
     np.testing.assert_array_equal(pareto_rank(points), brute_force_ranks(points))
 
 
-@FAST
 @given(clouds(max_m=5, max_n=30))
 def test_pareto_ranks_are_fronts_peeled_by_is_nondominated(points):
     ranks = pareto_rank(points)

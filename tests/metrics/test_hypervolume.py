@@ -6,12 +6,10 @@ import math
 import hypothesis.extra.numpy as hnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from mo_metrics import hypervolume, hypervolume_contributions, pareto_front
-
-FAST = settings.get_profile("mo-metrics")
 
 
 def grid_hypervolume(points, ref):
@@ -139,14 +137,12 @@ def test_contributions_hand_computed():
 # --- properties --------------------------------------------------------------------------------
 
 
-@FAST
 @given(point_sets(min_m=1, max_m=4, max_n=8, integer=True))
 def test_matches_grid_oracle(points):
     ref = ref_for(points)
     assert hypervolume(points, ref=ref) == pytest.approx(grid_hypervolume(points, ref), abs=1e-9)
 
 
-@FAST
 @given(point_sets(min_n=1), st.data())
 def test_adding_a_dominated_point_changes_nothing(points, data):
     ref = ref_for(points)
@@ -158,7 +154,6 @@ def test_adding_a_dominated_point_changes_nothing(points, data):
     assert close(after, before, before)
 
 
-@FAST
 @given(point_sets(), st.randoms(use_true_random=False))
 def test_permutation_invariance(points, random):
     ref = ref_for(points)
@@ -167,7 +162,6 @@ def test_permutation_invariance(points, random):
     assert close(hypervolume(points[order], ref=ref), hypervolume(points, ref=ref))
 
 
-@FAST
 @given(point_sets(), st.data())
 def test_monotone_when_adding_points(points, data):
     ref = ref_for(points)
@@ -177,7 +171,6 @@ def test_monotone_when_adding_points(points, data):
     assert hypervolume(np.vstack([points, extra]), ref=ref) >= before - 1e-10 * max(1.0, before)
 
 
-@FAST
 @given(point_sets(), st.floats(0.25, 4.0), st.data())
 def test_scaling_one_objective_scales_hypervolume(points, factor, data):
     ref = ref_for(points)
@@ -189,7 +182,6 @@ def test_scaling_one_objective_scales_hypervolume(points, factor, data):
     assert close(hypervolume(scaled, ref=scaled_ref), expected, expected)
 
 
-@FAST
 @given(point_sets())
 def test_minimisation_mirrors_maximisation(points):
     ref = ref_for(points)
@@ -198,14 +190,12 @@ def test_minimisation_mirrors_maximisation(points):
     )
 
 
-@FAST
 @given(point_sets())
 def test_front_has_the_same_hypervolume(points):
     ref = ref_for(points)
     assert close(hypervolume(pareto_front(points), ref=ref), hypervolume(points, ref=ref))
 
 
-@FAST
 @given(point_sets(max_m=4, max_n=10))
 def test_contributions_match_leave_one_out(points):
     ref = ref_for(points)

@@ -4,7 +4,7 @@ cardinality: hand-computed values and brute-force oracles."""
 import hypothesis.extra.numpy as hnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from mo_metrics import (
@@ -18,9 +18,6 @@ from mo_metrics import (
     sparsity,
     uniform_weights,
 )
-
-FAST = settings.get_profile("mo-metrics")
-
 
 # --- sparsity (Definition 2) -------------------------------------------------------------------
 
@@ -45,7 +42,6 @@ def test_sparsity_of_fewer_than_two_points_is_zero(points):
     assert sparsity(points) == 0.0
 
 
-@FAST
 @given(
     hnp.arrays(
         np.float64,
@@ -176,7 +172,6 @@ def brute_force_reference_indicators(front, reference, maximise):
     return np.mean(distances), max(additive), max(multiplicative)
 
 
-@FAST
 @given(
     st.integers(1, 4).flatmap(
         lambda m: st.tuples(
