@@ -8,7 +8,7 @@ from gymnasium.vector import AutoresetMode
 from pgmm.config import PPOConfig
 from pgmm.nets import StackedPolicy
 from pgmm.ppo import RunningMoments, merge_moments_, scale_rewards, scale_rewards_
-from pgmm.rollout import RolloutCollector, _final_observations
+from pgmm.rollout import RolloutCollector
 from tests.algo.toy_env import make_toy_vector_env
 
 
@@ -168,14 +168,41 @@ def test_rollout_select_and_replicate():
     np.testing.assert_array_equal(r.select([1]).actions[0], r.actions[1])
 
 
+class _ObjectFinalObs:
+    """The toy env with ``info["final_obs"]`` as gymnasium's ``SyncVectorEnv`` gives it: an
+    object array holding None where no episode ended; ``drop=True`` leaves it out."""
+
+    def __init__(self, env, *, drop: bool = False):
+        self._env, self._drop = env, drop
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
+
+    def step(self, actions):
+        obs, rewards, terminated, truncated, info = self._env.step(actions)
+        if "final_obs" in info:
+            dense = info.pop("final_obs")
+            if not self._drop:
+                info["final_obs"] = np.full(len(dense), None, dtype=object)
+                for i in np.flatnonzero(info["_final_obs"]):
+                    info["final_obs"][i] = dense[i].copy()
+        return obs, rewards, terminated, truncated, info
+
+
 def test_gymnasium_object_array_final_obs():
-    final = np.full(3, None, dtype=object)
-    final[2] = np.array([1.0, 2.0, 3.0])
-    np.testing.assert_array_equal(
-        _final_observations({"final_obs": final}, np.array([2]), 3), [[1.0, 2.0, 3.0]]
-    )
+    def collect(env):
+        policy = StackedPolicy(2, 3, 2, 2, generator=torch.Generator().manual_seed(0))
+        return RolloutCollector(env, 2, config=PPOConfig(), seed=0).collect(policy, 30)
+
+    def toy():
+        return make_toy_vector_env(4, seed=0, max_episode_steps=7)
+
+    dense, objects = collect(toy()), collect(_ObjectFinalObs(toy()))
+    assert dense.truncated.any()  # episodes ended inside the rollout
+    np.testing.assert_array_equal(objects.final_obs, dense.final_obs)
+    np.testing.assert_array_equal(objects.next_values, dense.next_values)
     with pytest.raises(RuntimeError, match="SAME_STEP"):
-        _final_observations({}, np.array([0]), 3)
+        collect(_ObjectFinalObs(toy(), drop=True))
 
 
 def test_bad_arguments_are_named():

@@ -7,6 +7,8 @@ frame after a forward pass.
 
 from __future__ import annotations
 
+import importlib.resources
+
 import mujoco
 import numpy as np
 import pytest
@@ -15,7 +17,9 @@ from mo_mujoco_envs import models
 
 
 def _stock(filename: str) -> mujoco.MjModel:
-    return models.compile_model(models._stock_spec(filename))
+    """Gymnasium's shipped asset, loaded here rather than by the module under test."""
+    path = importlib.resources.files("gymnasium.envs") / "mujoco" / "assets" / filename
+    return models.compile_model(mujoco.MjSpec.from_file(str(path)))
 
 
 def _forward(model: mujoco.MjModel) -> mujoco.MjData:
