@@ -32,6 +32,7 @@ def _toy_plan(envs=("mo-ToyPointMass-v0", "mo-ToyPointMass3-v0"), seeds=2, total
     )
 
 
+@pytest.mark.slow
 def test_a_pool_of_two_gives_the_table_of_one_process(tmp_path):
     plan = _toy_plan()
     logs: dict[int, list[str]] = {1: [], 2: []}

@@ -35,6 +35,7 @@ def _archive(folder):
     return [(e["objectives"], e["preference"], e["step"]) for e in record["entries"]]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs SIGKILL")
 def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path):
     whole, cut = tmp_path / "whole", tmp_path / "cut"

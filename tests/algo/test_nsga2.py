@@ -211,6 +211,7 @@ def uninterrupted():
     return (*result, seen)
 
 
+@pytest.mark.slow
 def test_runs_within_budget_with_a_non_dominated_archive(uninterrupted):
     algo, bench, costs, _, seen = uninterrupted
     assert algo.iteration == 9
@@ -222,6 +223,7 @@ def test_runs_within_budget_with_a_non_dominated_archive(uninterrupted):
     assert mo_metrics.is_nondominated(objectives, keep_duplicates=True).all()
 
 
+@pytest.mark.slow
 def test_same_seed_same_archive(uninterrupted):
     algo, *_ = uninterrupted
     again, *_ = drive(RUN, CONFIG)
@@ -229,6 +231,7 @@ def test_same_seed_same_archive(uninterrupted):
     np.testing.assert_array_equal(again.preferences, algo.preferences)
 
 
+@pytest.mark.slow
 def test_resume_from_a_checkpoint_matches_the_uninterrupted_run(uninterrupted):
     algo, bench, *_ = uninterrupted
     _, _, first_costs, state = drive(RUN, CONFIG, stop_after=3)  # mid generation 2

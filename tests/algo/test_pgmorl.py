@@ -266,6 +266,7 @@ def uninterrupted():
     return drive(RUN, CONFIG)
 
 
+@pytest.mark.slow
 def test_runs_within_budget_with_a_non_dominated_archive(uninterrupted):
     algo, bench, costs, _ = uninterrupted
     assert algo.iteration == 10
@@ -280,6 +281,7 @@ def test_runs_within_budget_with_a_non_dominated_archive(uninterrupted):
     assert 1 <= len(algo.population) <= 100 * 2
 
 
+@pytest.mark.slow
 def test_selected_pairs_start_from_population_members():
     seen = {}
 
@@ -302,6 +304,7 @@ def test_selected_pairs_start_from_population_members():
     assert seen
 
 
+@pytest.mark.slow
 def test_same_seed_same_archive(uninterrupted):
     algo, *_ = uninterrupted
     again, *_ = drive(RUN, CONFIG)
@@ -309,6 +312,7 @@ def test_same_seed_same_archive(uninterrupted):
     np.testing.assert_array_equal(again.archive.preferences, algo.archive.preferences)
 
 
+@pytest.mark.slow
 def test_resume_from_a_checkpoint_matches_the_uninterrupted_run(uninterrupted):
     algo, bench, _, _ = uninterrupted
     _, _, first_costs, state = drive(RUN, CONFIG, stop_after=4)  # in the middle of generation 1
@@ -322,6 +326,7 @@ def test_resume_from_a_checkpoint_matches_the_uninterrupted_run(uninterrupted):
     assert len(resumed.graph) == len(algo.graph)
 
 
+@pytest.mark.slow
 def test_three_objectives_end_to_end():
     run = RunConfig(env_id="mo-Hopper-v3", total_steps=4 * 4 * 64, seed=1)
     algo, bench, costs, _ = drive(run, PGMORLConfig(num_tasks=4, warmup_steps=64, update_steps=64))

@@ -15,7 +15,7 @@ import pytest
 
 from tests.ray.cluster import Cluster, _processes, cluster_pids
 
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 # Walker2d and Hopper end an episode when the robot falls: short evaluation episodes.
 ENVS = ("mo-Walker2d-v2", "mo-Hopper-v2")
