@@ -132,8 +132,9 @@ def fit_hyperbolic(
         Observed improvement of the objective (``F_i(π') − F_i(π)``), raw units.
     bounds : pair of sequences of 4 floats, optional
         ``((a_lo, b_lo, c_lo, d_lo), (a_hi, b_hi, c_hi, d_hi))`` in raw units, replacing the
-        data-driven bounds described in the module docstring. Used by the four-parameter fit;
-        the fallbacks fix ``a`` and ``b`` but respect the ``c`` and ``d`` bounds.
+        data-driven bounds (the package README, "The improvement model Δ"). Used by the
+        four-parameter fit; the fallbacks fix ``a`` and ``b`` but respect the ``c`` and ``d``
+        bounds.
     loss : {"soft_l1", "huber", "cauchy", "arctan", "linear"}, default "soft_l1"
         Robust loss of ``scipy.optimize.least_squares``; ``"linear"`` is ordinary least squares.
     f_scale : float, optional
