@@ -30,6 +30,8 @@ from itertools import pairwise
 
 import numpy as np
 
+from mo_metrics._validation import FloatArray, IndexArray
+
 __all__ = ["limit_set_contributions", "limit_set_hypervolume"]
 
 # Pairs handled per batch: bounds the temporary arrays (a few dozen bytes per pair).
@@ -49,7 +51,7 @@ def limit_set_hypervolume(X: np.ndarray, ref: np.ndarray) -> float:
     return float(_set_volumes(ranks, np.zeros(n, dtype=np.intp), top, 1, values)[0])
 
 
-def limit_set_contributions(X: np.ndarray, ref: np.ndarray, queries: np.ndarray) -> np.ndarray:
+def limit_set_contributions(X: FloatArray, ref: FloatArray, queries: IndexArray) -> FloatArray:
     """Volume dominated by ``X[k]`` and by no other row, for each k in ``queries``.
 
     Rows of ``X`` (minimisation, m >= 2) are all strictly below ``ref``; a row identical to a
@@ -87,9 +89,9 @@ def _ranked(X: np.ndarray, ref: np.ndarray) -> tuple[list[np.ndarray], list[np.n
 
 
 def _box_volumes(
-    lo: list[np.ndarray], hi: list[np.ndarray], values: list[np.ndarray]
-) -> np.ndarray:
-    volume = values[0][hi[0]] - values[0][lo[0]]
+    lo: list[np.ndarray], hi: list[np.ndarray], values: list[FloatArray]
+) -> FloatArray:
+    volume: FloatArray = values[0][hi[0]] - values[0][lo[0]]
     for c in range(1, len(lo)):
         volume *= values[c][hi[c]] - values[c][lo[c]]
     return volume

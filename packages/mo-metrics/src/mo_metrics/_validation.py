@@ -11,13 +11,18 @@ import math
 import numbers
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 # Weight rows must sum to 1 within this absolute tolerance (float32 round-off passes).
 WEIGHT_SUM_ATOL = 1e-6
 
+# The dtypes the validators guarantee, for the signatures of the modules that use them.
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IndexArray = NDArray[np.intp]
 
-def as_float_array(value: ArrayLike, name: str) -> np.ndarray:
+
+def as_float_array(value: ArrayLike, name: str) -> FloatArray:
     """Convert ``value`` to a float64 array (no copy when it already is one)."""
     try:
         arr = np.asarray(value)
@@ -52,7 +57,7 @@ def check_finite(arr: np.ndarray, name: str) -> None:
 
 def as_points(
     points: ArrayLike, name: str = "points", *, n_objectives: int | None = None
-) -> np.ndarray:
+) -> FloatArray:
     """Return ``points`` as a finite 2-D float array of shape (n_points, n_objectives).
 
     An empty 1-D input (``[]``) means "no points"; it becomes shape (0, n_objectives), with
@@ -78,7 +83,7 @@ def as_points(
 
 def as_nonempty_points(
     points: ArrayLike, name: str, *, n_objectives: int | None = None
-) -> np.ndarray:
+) -> FloatArray:
     """Like :func:`as_points`, for quantities that are undefined on an empty set."""
     arr = as_points(points, name, n_objectives=n_objectives)
     if arr.shape[0] == 0:
@@ -86,7 +91,7 @@ def as_nonempty_points(
     return arr
 
 
-def as_ref(ref: ArrayLike, n_objectives: int, name: str = "ref") -> np.ndarray:
+def as_ref(ref: ArrayLike, n_objectives: int, name: str = "ref") -> FloatArray:
     """Return the reference point as a finite 1-D float array with one value per objective."""
     arr = as_float_array(ref, name)
     if arr.ndim != 1:
@@ -107,7 +112,7 @@ def as_ref(ref: ArrayLike, n_objectives: int, name: str = "ref") -> np.ndarray:
     return arr
 
 
-def as_maximise(maximise: bool | ArrayLike, n_objectives: int) -> bool | np.ndarray:
+def as_maximise(maximise: bool | ArrayLike, n_objectives: int) -> bool | BoolArray:
     """Return ``maximise`` as one bool for all objectives, or a bool array of length m."""
     if maximise is True or maximise is False:  # the common case, kept cheap
         return maximise
@@ -127,7 +132,7 @@ def as_maximise(maximise: bool | ArrayLike, n_objectives: int) -> bool | np.ndar
     return arr
 
 
-def to_minimisation(points: np.ndarray, maximise: bool | np.ndarray) -> np.ndarray:
+def to_minimisation(points: FloatArray, maximise: bool | BoolArray) -> FloatArray:
     """Return a new array in which every objective is to be minimised."""
     if maximise is True or maximise is False:
         return -points if maximise else points.copy()
@@ -138,7 +143,7 @@ def to_minimisation(points: np.ndarray, maximise: bool | np.ndarray) -> np.ndarr
     return np.where(maximise, -points, points)
 
 
-def as_weights(weights: ArrayLike, n_objectives: int, name: str = "weights") -> np.ndarray:
+def as_weights(weights: ArrayLike, n_objectives: int, name: str = "weights") -> FloatArray:
     """Return preference weights as a 2-D array (n_weights, n_objectives) of simplex points.
 
     A 1-D input is a single weight vector.

@@ -14,7 +14,14 @@ from bisect import bisect_left, bisect_right
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mo_metrics._validation import as_maximise, as_points, to_minimisation
+from mo_metrics._validation import (
+    BoolArray,
+    FloatArray,
+    IndexArray,
+    as_maximise,
+    as_points,
+    to_minimisation,
+)
 
 __all__ = ["is_nondominated", "pareto_front", "pareto_rank"]
 
@@ -26,7 +33,7 @@ _BLOCK_ROWS = 256
 
 def is_nondominated(
     points: ArrayLike, /, *, maximise: bool | ArrayLike = True, keep_duplicates: bool = False
-) -> np.ndarray:
+) -> BoolArray:
     """Mark the points that no other point dominates.
 
     A point dominates another when it is at least as good in every objective and strictly
@@ -85,7 +92,7 @@ def is_nondominated(
 
 def pareto_front(
     points: ArrayLike, /, *, maximise: bool | ArrayLike = True, keep_duplicates: bool = False
-) -> np.ndarray:
+) -> FloatArray:
     """Return the non-dominated rows of ``points``, in their original order.
 
     Parameters
@@ -128,7 +135,7 @@ def pareto_front(
     return X[mask]
 
 
-def pareto_rank(points: ArrayLike, /, *, maximise: bool | ArrayLike = True) -> np.ndarray:
+def pareto_rank(points: ArrayLike, /, *, maximise: bool | ArrayLike = True) -> IndexArray:
     """Non-dominated sorting: the index of the front each point belongs to (NSGA-II's rank).
 
     Front 0 is the set of non-dominated points; front k is the set of points that are
@@ -183,7 +190,7 @@ def pareto_rank(points: ArrayLike, /, *, maximise: bool | ArrayLike = True) -> n
     return pareto_ranks_min(to_minimisation(X, as_maximise(maximise, m)))
 
 
-def pareto_ranks_min(X: np.ndarray) -> np.ndarray:
+def pareto_ranks_min(X: FloatArray) -> IndexArray:
     """Pareto ranks (0 = non-dominated) of the rows of a minimisation problem."""
     n, m = X.shape
     if m == 1:
@@ -203,7 +210,7 @@ def pareto_ranks_min(X: np.ndarray) -> np.ndarray:
     return ranks
 
 
-def _ranks_2d(X: np.ndarray) -> np.ndarray:
+def _ranks_2d(X: FloatArray) -> IndexArray:
     # In lexicographic order every earlier point has no larger x, so the point of a front that
     # dominates the most is its last one (lowest y), and it dominates a later point p exactly
     # when it comes before p in (y, x) order (equal means a copy). Replacing points by their
@@ -232,7 +239,7 @@ def _ranks_2d(X: np.ndarray) -> np.ndarray:
     return ranks
 
 
-def _ranks_3d(X: np.ndarray) -> np.ndarray:
+def _ranks_3d(X: FloatArray) -> IndexArray:
     # In lexicographic order a point's dominators all come first, and each front keeps the 2-D
     # staircase (y ascending, z strictly descending) of its points so far, with the x of the
     # point behind each step: an earlier point dominates p unless it is a copy of p, and within
@@ -273,14 +280,14 @@ def _ranks_3d(X: np.ndarray) -> np.ndarray:
     return ranks
 
 
-def nondominated_mask(X: np.ndarray, *, keep_duplicates: bool = False) -> np.ndarray:
+def nondominated_mask(X: FloatArray, *, keep_duplicates: bool = False) -> BoolArray:
     """Non-dominated rows of a minimisation problem (see the module docstring for duplicates)."""
     n, m = X.shape
     if n <= 1:
         return np.ones(n, dtype=bool)
     if m == 1:
         column = X[:, 0]
-        best = column == column.min()
+        best: BoolArray = column == column.min()
         if keep_duplicates:
             return best
         mask = np.zeros(n, dtype=bool)
@@ -310,12 +317,12 @@ def nondominated_mask(X: np.ndarray, *, keep_duplicates: bool = False) -> np.nda
     return mask
 
 
-def lexsort_rows(X: np.ndarray) -> np.ndarray:
+def lexsort_rows(X: FloatArray) -> IndexArray:
     """Stable lexicographic order of the rows (first column most significant)."""
     return np.lexsort(X.T[::-1])
 
 
-def duplicated_rows(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def duplicated_rows(X: FloatArray) -> tuple[BoolArray, BoolArray]:
     """Mark the rows with an identical copy elsewhere, and the copies after the first one."""
     n = len(X)
     has_copy = np.zeros(n, dtype=bool)
@@ -332,7 +339,7 @@ def duplicated_rows(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return has_copy, later_copy
 
 
-def prune_dominated(X: np.ndarray) -> np.ndarray:
+def prune_dominated(X: FloatArray) -> IndexArray:
     """Indices of the rows not strictly dominated by a handful of strong rows.
 
     On typical data a few well-chosen points dominate most of the others, so this cheap
@@ -359,7 +366,7 @@ def prune_dominated(X: np.ndarray) -> np.ndarray:
     return np.flatnonzero(~dominated)
 
 
-def _first_nondominated_sorted_2d(S: np.ndarray) -> np.ndarray:
+def _first_nondominated_sorted_2d(S: FloatArray) -> BoolArray:
     # Rows are in lexicographic order, so every earlier row is no worse in the first objective;
     # a row survives only if it beats all earlier rows in the second.
     y = S[:, 1]
@@ -369,7 +376,7 @@ def _first_nondominated_sorted_2d(S: np.ndarray) -> np.ndarray:
     return keep
 
 
-def _first_nondominated_sorted_3d(S: np.ndarray) -> np.ndarray:
+def _first_nondominated_sorted_3d(S: FloatArray) -> BoolArray:
     # Sweep in lexicographic order keeping the 2-D staircase (objectives 2 and 3) of the rows
     # kept so far: y ascending, z strictly descending, with sentinels at both ends.
     inf = float("inf")
@@ -398,7 +405,7 @@ def _first_nondominated_sorted_3d(S: np.ndarray) -> np.ndarray:
     return keep
 
 
-def _first_nondominated_sorted(S: np.ndarray) -> np.ndarray:
+def _first_nondominated_sorted(S: FloatArray) -> BoolArray:
     # In lexicographic order any row that is no worse than another comes before it, so a row
     # survives iff no kept earlier row is <= it everywhere. Comparing against the kept rows only
     # is enough: a discarded row is itself >= some kept row.
@@ -416,20 +423,21 @@ def _first_nondominated_sorted(S: np.ndarray) -> np.ndarray:
     return keep
 
 
-def no_worse_than(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+def no_worse_than(A: FloatArray, B: FloatArray) -> BoolArray:
     """``out[i, j]`` is True when row ``A[i]`` is <= row ``B[j]`` in every objective."""
     # Objectives on the leading axis: the reduction then runs over whole 2-D slices, far faster
     # than reducing a (len(A), len(B), m) array over its short last axis.
     a = np.ascontiguousarray(A.T)
     b = a if B is A else np.ascontiguousarray(B.T)
-    return (a[:, :, None] <= b[:, None, :]).all(axis=0)
+    out: BoolArray = np.logical_and.reduce(a[:, :, None] <= b[:, None, :], axis=0)
+    return out
 
 
-def _spread_to_copies(S: np.ndarray, keep: np.ndarray) -> np.ndarray:
+def _spread_to_copies(S: FloatArray, keep: BoolArray) -> BoolArray:
     # In lexicographic (stable) order copies are adjacent and the first copy leads its run.
     same = (S[1:] == S[:-1]).all(axis=1)
     if not same.any():
         return keep
-    starts = np.concatenate([[True], ~same])
-    run = np.cumsum(starts) - 1
+    starts: BoolArray = np.concatenate([[True], ~same])
+    run: IndexArray = np.cumsum(starts) - 1
     return keep[np.flatnonzero(starts)][run]

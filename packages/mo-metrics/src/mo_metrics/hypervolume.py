@@ -32,7 +32,14 @@ from numpy.typing import ArrayLike
 
 from mo_metrics._hv4d import hypervolume_4d
 from mo_metrics._limit_sets import limit_set_contributions, limit_set_hypervolume
-from mo_metrics._validation import as_maximise, as_points, as_ref, to_minimisation
+from mo_metrics._validation import (
+    FloatArray,
+    IndexArray,
+    as_maximise,
+    as_points,
+    as_ref,
+    to_minimisation,
+)
 from mo_metrics.dominance import duplicated_rows, nondominated_mask, prune_dominated
 
 __all__ = ["hypervolume", "hypervolume_contributions"]
@@ -103,7 +110,7 @@ def hypervolume(
 
 def hypervolume_contributions(
     points: ArrayLike, /, ref: ArrayLike, *, maximise: bool | ArrayLike = True
-) -> np.ndarray:
+) -> FloatArray:
     """Exclusive hypervolume contribution of every point.
 
     The contribution of ``p`` is ``hypervolume(P) - hypervolume(P without p)``: the volume
@@ -185,7 +192,7 @@ def hypervolume_contributions(
 
 def _checked(
     points: ArrayLike, ref: ArrayLike, maximise: bool | ArrayLike
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[FloatArray, FloatArray]:
     X = as_points(points)
     if X.shape == (0, 0):  # `[]`: the reference point tells the number of objectives
         r = as_ref(ref, 0)
@@ -313,7 +320,7 @@ def _hv_dense(X: np.ndarray, ref: np.ndarray) -> float:
 _SHARED: list[float] = []
 
 
-def _contributions_3d(X: np.ndarray, ref: np.ndarray) -> np.ndarray:
+def _contributions_3d(X: FloatArray, ref: FloatArray) -> FloatArray:
     """Exclusive contribution of every row of a 3-D minimisation set (rows strictly below
     ``ref``; dominated rows and copies allowed, they get 0).
 
@@ -343,6 +350,7 @@ def _contributions_3d(X: np.ndarray, ref: np.ndarray) -> np.ndarray:
     total = [0.0] * (n + 1)
     find = bisect_right
     insert_x, insert_y, insert_id = sx.insert, sy.insert, sid.insert  # the hot loop
+    Hy: list[float] | None  # a hidden staircase's y values, None while it has none
     k = -1
     for x, y, z in zip(S[:, 0].tolist(), S[:, 1].tolist(), S[:, 2].tolist(), strict=True):
         k += 1
@@ -427,12 +435,12 @@ def _contributions_3d(X: np.ndarray, ref: np.ndarray) -> np.ndarray:
                 assert G is not None
                 cut = bisect_left(H, x)
                 del H[cut:], G[cut:]
-                if not H:
+                if H:
+                    area[i] = _uncovered(left, top, x, sy[start - 2], H, G)
+                else:
                     H = hx[i] = None
             if H is None:
                 area[i] = (x - left) * (sy[start - 2] - top)
-            else:
-                area[i] = _uncovered(left, top, x, sy[start - 2], H, G)
         i = sid[start + 1]
         H = hx[i]
         if H is not _SHARED:
@@ -446,12 +454,12 @@ def _contributions_3d(X: np.ndarray, ref: np.ndarray) -> np.ndarray:
                 while cut < len(G) and G[cut] >= y:
                     cut += 1
                 del H[:cut], G[:cut]
-                if not H:
+                if H:
+                    area[i] = _uncovered(sx[start + 1], below, sx[start + 2], y, H, G)
+                else:
                     H = hx[i] = None
             if H is None:
                 area[i] = (sx[start + 2] - sx[start + 1]) * (y - below)
-            else:
-                area[i] = _uncovered(sx[start + 1], below, sx[start + 2], y, H, G)
     for i in sid[1:-1]:
         total[i] += area[i] * (rz - since[i])
     contributions = np.empty(n)
@@ -471,8 +479,8 @@ def _uncovered(
 
 
 def _front_contributions(
-    front: np.ndarray, second: np.ndarray, ref: np.ndarray, owners: np.ndarray
-) -> np.ndarray:
+    front: FloatArray, second: FloatArray, ref: FloatArray, owners: IndexArray
+) -> FloatArray:
     """Exclusive contributions of ``front[owners]``.
 
     ``front`` holds the distinct non-dominated points, ``second`` the distinct non-dominated
@@ -483,13 +491,14 @@ def _front_contributions(
         return np.zeros(0)
     if m == 1:
         upper = second[:, 0].min() if len(second) else ref[0]
-        return upper - front[owners, 0]
+        exclusive: FloatArray = upper - front[owners, 0]
+        return exclusive
     if m == 2:
         return _contributions_2d(front, second, ref)[owners]
     return limit_set_contributions(np.concatenate([front, second]), ref, owners)
 
 
-def _contributions_2d(front: np.ndarray, second: np.ndarray, ref: np.ndarray) -> np.ndarray:
+def _contributions_2d(front: FloatArray, second: FloatArray, ref: FloatArray) -> FloatArray:
     # Sorted by x, front point i exclusively owns the rectangle [x_i, x_{i+1}) x [y_i, y_{i-1})
     # minus whatever the second-front points inside that rectangle still cover.
     order = np.argsort(front[:, 0])

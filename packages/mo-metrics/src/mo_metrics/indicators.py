@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from mo_metrics._validation import (
+    FloatArray,
     as_maximise,
     as_nonempty_points,
     as_points,
@@ -474,6 +475,8 @@ def _nearest(
     return nearest
 
 
-def _best_utilities(F: np.ndarray, W: np.ndarray) -> np.ndarray:
+def _best_utilities(F: FloatArray, W: FloatArray) -> FloatArray:
     """Best linear utility in ``F`` for every weight row of ``W``."""
-    return (W @ F.T).max(axis=1)
+    # numpy's stubs type a reduction along an axis as Any; the dtype is float64 here.
+    best: FloatArray = (W @ F.T).max(axis=1)
+    return best

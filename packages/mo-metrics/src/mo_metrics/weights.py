@@ -7,6 +7,7 @@ from itertools import combinations
 from math import comb
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mo_metrics._validation import as_positive_int
 
@@ -17,7 +18,7 @@ __all__ = ["random_weights", "uniform_weights"]
 _CANDIDATES_PER_WEIGHT = 10
 
 
-def uniform_weights(m: int, n: int) -> np.ndarray:
+def uniform_weights(m: int, n: int) -> NDArray[np.float64]:
     """``n`` evenly spread preference weights for ``m`` objectives.
 
     The result is deterministic (no randomness), so it is exactly reproducible.
@@ -85,7 +86,7 @@ def uniform_weights(m: int, n: int) -> np.ndarray:
     return candidates[np.sort(_farthest_points(candidates, n))]
 
 
-def random_weights(m: int, n: int, *, rng: int | np.random.Generator) -> np.ndarray:
+def random_weights(m: int, n: int, *, rng: int | np.random.Generator) -> NDArray[np.float64]:
     """``n`` preference weights drawn uniformly from the simplex of ``m`` objectives.
 
     Uniform on the simplex means the flat Dirichlet(1, ..., 1) distribution, sampled as
@@ -129,7 +130,8 @@ def random_weights(m: int, n: int, *, rng: int | np.random.Generator) -> np.ndar
     m = as_positive_int(m, "m")
     n = as_positive_int(n, "n")
     draws = _generator(rng).standard_exponential((n, m))
-    return draws / draws.sum(axis=1, keepdims=True)
+    draws /= draws.sum(axis=1, keepdims=True)
+    return draws
 
 
 def _generator(rng: object) -> np.random.Generator:
@@ -152,7 +154,7 @@ def _smallest_lattice(m: int, size: int) -> int:
     return divisions
 
 
-def _lattice(m: int, divisions: int) -> np.ndarray:
+def _lattice(m: int, divisions: int) -> NDArray[np.float64]:
     """All weights with entries in {0, 1/H, ..., 1}, in lexicographic order (stars and bars)."""
     slots = divisions + m - 1
     bars = np.array(list(combinations(range(slots), m - 1)), dtype=np.intp)
@@ -162,7 +164,7 @@ def _lattice(m: int, divisions: int) -> np.ndarray:
     return (np.diff(edges, axis=1) - 1) / divisions
 
 
-def _farthest_points(candidates: np.ndarray, n: int) -> np.ndarray:
+def _farthest_points(candidates: NDArray[np.float64], n: int) -> NDArray[np.intp]:
     """Indices of ``n`` candidates chosen greedily, each farthest from those chosen before it,
     starting with the unit vectors."""
     m = candidates.shape[1]

@@ -120,7 +120,9 @@ class MOAntEnv(MOMujocoEnv):
 
     @staticmethod
     def terminated(fields: Fields) -> np.ndarray:
-        finite = np.isfinite(fields["qpos"]).all(axis=-1) & np.isfinite(fields["qvel"]).all(axis=-1)
+        finite = np.logical_and(
+            np.isfinite(fields["qpos"]).all(axis=-1), np.isfinite(fields["qvel"]).all(axis=-1)
+        )
         return ~finite
 
     @cached_property

@@ -38,6 +38,7 @@ to the batched functions.
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
@@ -141,14 +142,19 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
     default_max_episode_steps: ClassVar[int] = 500
     default_camera_config: ClassVar[dict[str, Any]] = {}
 
-    # Every robot defines these two (see the module docstring), as static methods.
-    observe: ClassVar[Callable[[Fields], np.ndarray]]
-    objectives: ClassVar[
-        Callable[
-            [np.ndarray, np.ndarray, np.ndarray, float],
-            tuple[tuple[np.ndarray, ...], dict[str, Any]],
-        ]
-    ]
+    # Every robot defines these two (see the module docstring), as static methods. Declared
+    # abstract for the type checker; gymnasium.Env has no ABCMeta, so nothing changes at run time.
+    @staticmethod
+    @abstractmethod
+    def observe(fields: Fields) -> np.ndarray:
+        raise NotImplementedError
+
+    @staticmethod
+    @abstractmethod
+    def objectives(
+        before: np.ndarray, after: np.ndarray, action: np.ndarray, dt: float
+    ) -> tuple[tuple[np.ndarray, ...], dict[str, Any]]:
+        raise NotImplementedError
 
     @staticmethod
     def snapshot(fields: Fields) -> np.ndarray:
@@ -168,7 +174,8 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
         return fields
 
     # ----------------------------------------------------------------------------------------
-    metadata: ClassVar[dict[str, Any]] = {
+    # Not a ClassVar: gymnasium.Env declares it an instance attribute, and __init__ sets it.
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"]
     }
 

@@ -138,8 +138,9 @@ class MOHumanoidEnv(MOMujocoEnv):
 
     @classmethod
     def bind_fields(
-        cls, fields: dict[str, np.ndarray], *, contact_forces: bool = True
+        cls, fields: dict[str, np.ndarray], *, contact_forces: bool = True, **options: Any
     ) -> dict[str, np.ndarray]:
+        fields = super().bind_fields(fields, **options)  # rejects any other option
         if check_bool(contact_forces, "contact_forces"):
             return fields
         # a constant the observation reads in place of MjData's contact forces

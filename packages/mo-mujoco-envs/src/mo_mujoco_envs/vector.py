@@ -31,7 +31,8 @@ from __future__ import annotations
 
 import functools
 import os
-from typing import Any
+from collections.abc import Iterable
+from typing import Any, TypeGuard
 
 import mujoco
 import mujoco.batch
@@ -52,7 +53,7 @@ from mo_mujoco_envs.walker2d import MOWalker2dEnv
 __all__ = ["MOMujocoVectorEnv"]
 
 
-def _is_int(value: Any) -> bool:
+def _is_int(value: object) -> TypeGuard[int | np.integer[Any]]:
     return isinstance(value, int | np.integer) and not isinstance(value, bool)
 
 
@@ -270,6 +271,10 @@ class MOMujocoVectorEnv(VectorEnv):
             return [None] * self.num_envs
         if _is_int(seed):
             return [int(seed) + i for i in range(self.num_envs)]
+        if not isinstance(seed, Iterable):
+            raise TypeError(
+                f"seed: expected an int or a list of {self.num_envs} seeds, got {seed!r}"
+            )
         seeds = list(seed)
         if len(seeds) != self.num_envs:
             raise ValueError(
