@@ -162,7 +162,8 @@ def grid_runs(
     plan: BenchPlan, out: Path, *, threads: int | None = None
 ) -> tuple[list[GridRun], list[GridRun]]:
     """The grid's runs as ``(finished, to_run)``; refuses a folder holding other settings."""
-    finished, todo = [], []
+    finished: list[GridRun] = []
+    todo: list[GridRun] = []
     for env in plan.envs:
         for algo in plan.algos:
             for seed in plan.seeds:

@@ -752,7 +752,7 @@ def _front_table(archive: ParetoArchive, objective_names: Sequence[str] | None =
     names = list(objective_names) if objective_names else [f"F{i + 1}" for i in range(m)]
     header = ["#"] + [f"w{i + 1}" for i in range(m)] + names + ["step"]
     rows = []
-    order = np.argsort(-archive.objectives[:, 0]) if len(archive) else []
+    order = np.argsort(-archive.objectives[:, 0]) if len(archive) else np.zeros(0, dtype=np.intp)
     for rank, idx in enumerate(order):
         e = archive.entries[idx]
         rows.append(

@@ -172,7 +172,8 @@ def _check_positive(config: object, *names: str, finite: bool = False) -> None:
     """Each field of ``names`` holds a number > 0 (and finite with ``finite``)."""
     for name in names:
         value = getattr(config, name)
-        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
+        # `not value > 0` also rejects NaN; typeshed's numbers.Real declares no __gt__.
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:  # type: ignore[operator]
             raise ValueError(f"{name}: expected a positive number, got {value!r}")
         if finite and not math.isfinite(value):
             raise ValueError(f"{name}: expected a finite positive number, got {value!r}")

@@ -5,9 +5,11 @@ from __future__ import annotations
 import difflib
 import os
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium
 import numpy as np
+from gymnasium.vector import VectorEnv
 
 import mo_mujoco_envs  # noqa: F401  (registers the mo-* ids)
 
@@ -37,6 +39,28 @@ def check_env_id(env_id: str, *, argument: str = "env_id") -> None:
     raise ValueError(f"{argument}: unknown environment {env_id!r}{hint} (`pgmm envs` lists them)")
 
 
+def vector_reward_dim(env: VectorEnv) -> int:
+    """Objectives of a multi-objective vector env: its ``reward_dim`` (as mo_mujoco_envs' and
+    MO-Gymnasium's envs have), else the length of its ``single_reward_space``."""
+    reward_dim = getattr(env, "reward_dim", None)
+    if reward_dim is None:
+        space = getattr(env, "single_reward_space", None)
+        if space is None:
+            raise ValueError(
+                "env: expected a multi-objective vector env (with reward_dim or "
+                f"single_reward_space), got {type(env).__name__}"
+            )
+        reward_dim = space.shape[0]
+    return int(reward_dim)
+
+
+def space_size(space: gymnasium.Space[Any], name: str) -> int:
+    """Number of values in one element of ``space`` (the product of its shape)."""
+    if space.shape is None:
+        raise ValueError(f"{name}: expected a space with a shape, got {space!r}")
+    return int(np.prod(space.shape))
+
+
 @dataclass(frozen=True)
 class EnvDims:
     """Sizes of one copy of an environment."""
@@ -53,13 +77,14 @@ def env_dims(env_id: str) -> EnvDims:
     check_env_id(env_id)
     env = gymnasium.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
     try:
-        m = int(env.reward_dim)
+        m = vector_reward_dim(env)
         robot = getattr(env, "env_class", None)  # our MuJoCo envs name their objectives
-        names = tuple(robot.reward_names()) if hasattr(robot, "reward_names") else ()
+        reward_names = getattr(robot, "reward_names", None)
+        names = tuple(reward_names()) if reward_names is not None else ()
         return EnvDims(
-            obs_dim=int(np.prod(env.single_observation_space.shape)),
-            act_dim=int(np.prod(env.single_action_space.shape)),
-            reward_dim=int(env.reward_dim),
+            obs_dim=space_size(env.single_observation_space, "observation space"),
+            act_dim=space_size(env.single_action_space, "action space"),
+            reward_dim=m,
             max_episode_steps=gymnasium.registry[env_id].max_episode_steps,
             objective_names=names if len(names) == m else tuple(f"F{i + 1}" for i in range(m)),
         )

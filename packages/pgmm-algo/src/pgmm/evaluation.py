@@ -111,7 +111,9 @@ def evaluate(
     running_length = np.zeros(n_envs, dtype=np.int64)
     act = _DeterministicActor(policy, e) if deterministic else None
 
-    obs, _ = env.reset(seed=seed if seed is None or isinstance(seed, int) else list(seed))
+    # gymnasium types VectorEnv.reset's seed as int | None; its vector envs (and ours) also
+    # take a list of per-env seeds.
+    obs, _ = env.reset(seed=seed if seed is None or isinstance(seed, int) else list(seed))  # type: ignore[arg-type]
     while num_active:
         obs_k = np.asarray(obs, dtype=np.float64).reshape(k, e, d)
         actions = act(obs_k) if act is not None else policy.act(obs_k, rng=rng)[0]

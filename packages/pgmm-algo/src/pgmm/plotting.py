@@ -293,6 +293,8 @@ def plot_fronts(
     ``fronts`` maps an algorithm's label to its ``(n, m)`` points (empty: not drawn); three
     objectives are drawn in 3-D.
     """
+    from mpl_toolkits.mplot3d import Axes3D  # the "3d" projection's class
+
     m = next((f.shape[1] for f in fronts.values() if f.size), 2)
     fig = new_figure(figsize=(6, 5))
     ax = fig.add_subplot(111, projection="3d") if m == 3 else fig.add_subplot(111)
@@ -301,13 +303,13 @@ def plot_fronts(
         if not front.size:
             continue
         plotted += 1
-        if m == 3:
+        if isinstance(ax, Axes3D):  # m == 3
             ax.scatter(front[:, 0], front[:, 1], front[:, 2], s=10, label=label)
         else:
             ax.scatter(front[:, 0], front[:, 1], s=12, label=label)
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
-    if m == 3:
+    if isinstance(ax, Axes3D):
         ax.set_zlabel(names[2])
     ax.set_title(f"{env_id}: non-dominated objective vectors")
     if plotted:

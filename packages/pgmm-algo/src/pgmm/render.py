@@ -33,7 +33,7 @@ import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -199,6 +199,7 @@ class _Actor:
         seed: int,
     ) -> None:
         import gymnasium
+        from gymnasium.spaces import Box
 
         from pgmm.nets import StackedPolicy
 
@@ -216,8 +217,12 @@ class _Actor:
             self.env = gymnasium.make(env_id, max_episode_steps=max_steps)
         else:
             self.env = gymnasium.make(env_id)
-        self.low = np.asarray(self.env.action_space.low, dtype=np.float32)
-        self.high = np.asarray(self.env.action_space.high, dtype=np.float32)
+        space = self.env.action_space
+        if not isinstance(space, Box):
+            self.env.close()
+            raise ValueError(f"env_id: expected a Box action space, got {space} for {env_id!r}")
+        self.low = np.asarray(space.low, dtype=np.float32)
+        self.high = np.asarray(space.high, dtype=np.float32)
         self.episodes, self.every, self.seed = episodes, every, seed
         m = entry.objectives.shape[0]
         self.returns = np.zeros((episodes, m))
@@ -259,6 +264,21 @@ class _Actor:
         self.env.close()
 
 
+@runtime_checkable
+class _MujocoScene(Protocol):
+    """What the painter needs of the unwrapped env (gymnasium's MuJoCo envs have it too)."""
+
+    @property
+    def model(self) -> Any: ...  # a mujoco.MjModel (the bindings are untyped)
+
+    @property
+    def dt(self) -> float: ...
+
+    def set_state(self, qpos: np.ndarray, qvel: np.ndarray) -> None: ...
+
+    def render(self) -> Any: ...
+
+
 class _Painter:
     """Draws snapshots into captioned panels with one off-screen render env."""
 
@@ -279,7 +299,14 @@ class _Painter:
         if camera is not None:
             kwargs["camera_name"] = camera
         self.env = gymnasium.make(env_id, **kwargs)
-        self.raw = self.env.unwrapped
+        raw = self.env.unwrapped
+        if not isinstance(raw, _MujocoScene):
+            self.env.close()
+            raise ValueError(
+                f"env_id: expected a MuJoCo environment (model, dt, set_state), got {env_id!r} "
+                f"({type(raw).__name__})"
+            )
+        self.raw = raw
         if not shadows:
             self.raw.model.light_castshadow[:] = 0
         self.width, self.height = width, height
@@ -308,6 +335,7 @@ class _Painter:
 
         self.raw.set_state(snap.qpos, snap.qvel)
         picture = self.raw.render()
+        assert isinstance(picture, np.ndarray)  # render_mode="rgb_array"
         image = Image.new("RGB", self.panel_size, _BACKGROUND)
         image.paste(Image.fromarray(picture), (0, self.caption))
         draw = ImageDraw.Draw(image)
@@ -511,9 +539,9 @@ def render_policies(
     for name, value in (("episodes", episodes), ("width", width), ("height", height)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
             raise ValueError(f"{name}: expected a positive integer, got {value!r}")
-    for name, value in (("every", every), ("max_steps", max_steps), ("columns", columns)):
-        if value is not None and (not isinstance(value, int | np.integer) or value <= 0):
-            raise ValueError(f"{name}: expected a positive integer, got {value!r}")
+    for name, option in (("every", every), ("max_steps", max_steps), ("columns", columns)):
+        if option is not None and (not isinstance(option, int | np.integer) or option <= 0):
+            raise ValueError(f"{name}: expected a positive integer, got {option!r}")
     if video_format is None:
         if not isinstance(out, str | os.PathLike):
             raise ValueError("video_format: expected 'gif' or 'mp4' when out is a file object")
@@ -551,10 +579,12 @@ def render_policies(
                     seed=seed,
                 )
             )
+        writer: _GifWriter | _Mp4Writer
         if video_format == "gif":
-            writer: Any = _GifWriter(out, fps)  # type: ignore[arg-type]
+            writer = _GifWriter(out, fps)
         else:
-            writer = _Mp4Writer(Path(out), fps)  # type: ignore[arg-type]
+            assert isinstance(out, str | os.PathLike)  # checked above: an mp4 needs a path
+            writer = _Mp4Writer(Path(out), fps)
         count, size = 0, (0, 0)
         try:
             for frame in _frames(painter, actors, layout, columns):
@@ -593,11 +623,11 @@ def _frames(
         for i, stream in enumerate(streams):
             if not live[i]:
                 continue
-            snap = next(stream, None)
-            if snap is None:
+            shown = next(stream, None)
+            if shown is None:
                 live[i] = False
             else:
-                last[i] = painter.panel(actors[i].entry, snap)
+                last[i] = painter.panel(actors[i].entry, shown)
         if not any(live):
             return
         canvas = np.empty((rows * ph + (rows - 1) * gap, cols * pw + (cols - 1) * gap, 3), np.uint8)

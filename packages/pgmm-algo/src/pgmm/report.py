@@ -549,15 +549,15 @@ def _rank_table(
             scale = 10.0**exp
             ranks = [float(c["rank"]) for c in row]  # type: ignore[index]
             best = min(ranks)
-            tds = []
+            tds_list: list[str] = []
             for c, r in zip(row, ranks, strict=True):
                 assert c is not None
                 rank = str(int(r)) if r.is_integer() else f"{r:.1f}"
                 text = f"{float(c['mean']) / scale:.2f} ± {float(c['std']) / scale:.2f} ({rank})"
                 css = ' class="best"' if r == best else ""
-                tds.append(f"<td{css}>{_esc(text)}</td>")
+                tds_list.append(f"<td{css}>{_esc(text)}</td>")
             out.append(
                 f'<tr><td class="l">{_esc(env)}</td><td class="l">{metric} (×10<sup>{exp}'
-                f"</sup>)</td>{''.join(tds)}</tr>"
+                f"</sup>)</td>{''.join(tds_list)}</tr>"
             )
     return _table(["environment", "metric", *(labels[a] for a in algos)], out, left=2)

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pgmm.envs import space_size, vector_reward_dim
 from pgmm.nets import LOG_SQRT_2PI
 from pgmm.normalization import NORM_EPS
 
@@ -193,12 +194,9 @@ class RolloutCollector:
         self.gamma = float(config.gamma)
         self.scale_rewards = bool(config.scale_rewards)
         self.reward_clip = config.reward_clip
-        self.obs_dim = int(np.prod(env.single_observation_space.shape))
-        self.act_dim = int(np.prod(env.single_action_space.shape))
-        reward_dim = getattr(env, "reward_dim", None)
-        if reward_dim is None:
-            reward_dim = env.single_reward_space.shape[0]
-        self.reward_dim = int(reward_dim)
+        self.obs_dim = space_size(env.single_observation_space, "observation space")
+        self.act_dim = space_size(env.single_action_space, "action space")
+        self.reward_dim = vector_reward_dim(env)
         # each env's observation and discounted-return accumulator, side by side
         self._state = np.zeros((num_envs, self.obs_dim + self.reward_dim))
         self._obs = self._state[:, : self.obs_dim]

@@ -42,13 +42,17 @@ class MetaMORL:
     def __init__(self, bench: Workbench, config: MetaMORLConfig) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)
+        # resolved() sets both
+        assert config.num_tasks is not None
+        assert config.finetune_tasks is not None
         self.config = config
+        self.num_tasks, self.finetune_tasks = config.num_tasks, config.finetune_tasks
         self.meta = bench.new_policy(1)
         self.meta_optimizer = bench.new_optimizer(self.meta)
         self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
         self.iteration = 0
         self.finetune_preferences = mo_metrics.uniform_weights(
-            bench.reward_dim, config.finetune_tasks
+            bench.reward_dim, self.finetune_tasks
         )
         self.finetune: StackedPolicy | None = None
         self.finetune_optimizer: torch.optim.Optimizer | None = None
@@ -63,7 +67,7 @@ class MetaMORL:
             )
 
     def _meta_cost(self) -> int:
-        return (1 + self.config.num_tasks) * self.bench.ppo.steps_per_task
+        return (1 + self.num_tasks) * self.bench.ppo.steps_per_task
 
     def _in_meta_phase(self) -> bool:
         if self.finetune is not None:
@@ -76,14 +80,12 @@ class MetaMORL:
     def iteration_cost(self) -> int:
         if self._in_meta_phase():
             return self._meta_cost()
-        return self.config.finetune_tasks * self.bench.ppo.steps_per_task
+        return self.finetune_tasks * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
         bench = self.bench
         if self._in_meta_phase():
-            weights = mo_metrics.random_weights(
-                bench.reward_dim, self.config.num_tasks, rng=bench.rng
-            )
+            weights = mo_metrics.random_weights(bench.reward_dim, self.num_tasks, rng=bench.rng)
             tasks = adapt_to_tasks(
                 bench, self.meta, weights, adaptation_updates=self.config.adaptation_updates
             )
@@ -103,7 +105,7 @@ class MetaMORL:
             )
         else:
             if self.finetune is None:
-                self.finetune = self.meta.replicate(self.config.finetune_tasks)
+                self.finetune = self.meta.replicate(self.finetune_tasks)
                 self.finetune_optimizer = bench.new_optimizer(self.finetune)
                 self.finetune_start = bench.counters.learning_steps
                 bench.lr_schedule = (self.finetune_start, bench.run.total_steps)
@@ -147,7 +149,7 @@ class MetaMORL:
         if self.finetune_start is not None:
             self.bench.lr_schedule = (self.finetune_start, self.bench.run.total_steps)
         if state["finetune"] is not None:
-            self.finetune = self.meta.replicate(self.config.finetune_tasks)
+            self.finetune = self.meta.replicate(self.finetune_tasks)
             self.finetune.load_state_dict(state["finetune"]["policy"])
             self.finetune_optimizer = self.bench.new_optimizer(self.finetune)
             self.finetune_optimizer.load_state_dict(state["finetune"]["optimizer"])

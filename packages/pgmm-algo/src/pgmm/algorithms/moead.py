@@ -69,10 +69,12 @@ class MOEAD:
     def __init__(self, bench: Workbench, config: MOEADConfig) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)
+        assert config.num_tasks is not None  # resolved() sets it
         self.config = config
-        self.preferences = mo_metrics.uniform_weights(bench.reward_dim, config.num_tasks)
+        self.num_tasks = config.num_tasks
+        self.preferences = mo_metrics.uniform_weights(bench.reward_dim, self.num_tasks)
         self.neighbours = neighbourhoods(self.preferences, config.neighbourhood)
-        self.policy = bench.new_policy(config.num_tasks)
+        self.policy = bench.new_policy(self.num_tasks)
         self.optimizer = bench.new_optimizer(self.policy)
         self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
         self.ideal = np.full(bench.reward_dim, -np.inf)
@@ -80,7 +82,7 @@ class MOEAD:
         self.adopted = 0
 
     def iteration_cost(self) -> int:
-        return self.config.num_tasks * self.bench.ppo.steps_per_task
+        return self.num_tasks * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
         objectives = train_and_archive(

@@ -190,8 +190,9 @@ class NSGA2:
     def __init__(self, bench: Workbench, config: NSGA2Config) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)
+        assert config.population_size is not None  # resolved() sets it
         self.config = config
-        n = config.population_size
+        self.population_size = n = config.population_size
         self.generation_iterations = max(1, round(config.refine_steps / bench.ppo.steps_per_task))
         self.policy = bench.new_policy(n)  # the offspring of the current generation
         self.optimizer = bench.new_optimizer(self.policy)
@@ -203,7 +204,7 @@ class NSGA2:
         self.stage_iteration = 0
 
     def iteration_cost(self) -> int:
-        return self.config.population_size * self.bench.ppo.steps_per_task
+        return self.population_size * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
         bench = self.bench
@@ -223,9 +224,7 @@ class NSGA2:
         self.stage_iteration += 1
         if self.stage_iteration == self.generation_iterations:
             pool = self.parents + self._individuals(objectives)
-            keep = nsga2_survivors(
-                np.stack([ind.objectives for ind in pool]), self.config.population_size
-            )
+            keep = nsga2_survivors(np.stack([ind.objectives for ind in pool]), self.population_size)
             self.parents = [pool[i] for i in keep]
             self.generation += 1
             self.stage_iteration = 0
@@ -240,7 +239,7 @@ class NSGA2:
                 preference=np.array(self.preferences[k], dtype=np.float64),
                 objectives=np.array(objectives[k], dtype=np.float64),
             )
-            for k in range(self.config.population_size)
+            for k in range(self.population_size)
         ]
 
     def _breed(self) -> None:

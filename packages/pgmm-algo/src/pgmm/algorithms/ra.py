@@ -22,15 +22,17 @@ class RadialAlgorithm:
     def __init__(self, bench: Workbench, config: RAConfig) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)
+        assert config.num_tasks is not None  # resolved() sets it
         self.config = config
-        self.preferences = mo_metrics.uniform_weights(bench.reward_dim, config.num_tasks)
-        self.policy = bench.new_policy(config.num_tasks)
+        self.num_tasks = config.num_tasks
+        self.preferences = mo_metrics.uniform_weights(bench.reward_dim, self.num_tasks)
+        self.policy = bench.new_policy(self.num_tasks)
         self.optimizer = bench.new_optimizer(self.policy)
         self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
         self.iteration = 0
 
     def iteration_cost(self) -> int:
-        return self.config.num_tasks * self.bench.ppo.steps_per_task
+        return self.num_tasks * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
         train_and_archive(
