@@ -218,7 +218,7 @@ def field_docs(cls: type) -> dict[str, str]:
     return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls)}
 
 
-def config_to_dict(config: Any) -> dict[str, Any]:
+def config_to_dict(config: RunConfig | PPOConfig | AlgorithmConfig) -> dict[str, Any]:
     """A JSON-ready dict of a config dataclass (tuples become lists)."""
     return {
         f.name: list(v) if isinstance(v := getattr(config, f.name), tuple) else v

@@ -22,7 +22,7 @@ import csv
 import html
 import json
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -334,7 +334,7 @@ def run_report(
 
 def _animations(
     run: RunFolder,
-    settings: Any,
+    settings: Settings,
     record: dict[str, Any],
     shown: Sequence[int],
     names: Sequence[str],
@@ -505,7 +505,7 @@ def _rank_table(
     envs: Sequence[str],
     algos: Sequence[str],
     labels: dict[str, str],
-    exponent: Any,
+    exponent: Callable[[Sequence[float]], int],
 ) -> str:
     cells: dict[tuple[str, str, str], dict[str, str]] = {
         (r["env"], r["metric"], r["algo"]): r for r in rows

@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, Protocol, TextIO
 
 from pgmm.algorithms import learner_class
 from pgmm.archive import ParetoArchive
@@ -25,6 +25,9 @@ from pgmm.runs import RunFolder
 from pgmm.settings import Settings
 from pgmm.tensorboard_log import open_log, resolve_log_dir, tensorboard_installed
 from pgmm.workbench import Workbench, torch_threads
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 
 class Algorithm(Protocol):
@@ -290,7 +293,7 @@ def _save(
     folder.save_metrics(metrics)
 
 
-def _progress_bar(total: int, initial: int, stream: TextIO) -> Any:
+def _progress_bar(total: int, initial: int, stream: TextIO) -> tqdm[NoReturn]:
     from tqdm import tqdm
 
     return tqdm(

@@ -7,10 +7,13 @@ built as ``learner_class(name)(workbench, config)`` (:func:`pgmm.trainer.build`)
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import import_module
+from typing import TYPE_CHECKING
 
 from pgmm.config import (
+    AlgorithmConfig,
     MetaMORLConfig,
     MOEADConfig,
     NSGA2Config,
@@ -18,6 +21,13 @@ from pgmm.config import (
     PGMORLConfig,
     RAConfig,
 )
+
+if TYPE_CHECKING:
+    from pgmm.trainer import Algorithm
+    from pgmm.workbench import Workbench
+
+# A learner class, called with a workbench and a config of its algorithm's config class.
+Learner = Callable[["Workbench", AlgorithmConfig], "Algorithm"]
 
 __all__ = [
     "ALGORITHMS",
@@ -38,15 +48,16 @@ class AlgorithmInfo:
     """What ``--algo`` takes and run folders record."""
     label: str
     """How tables and figures name it (the paper's spelling)."""
-    config_class: type
+    config_class: type[AlgorithmConfig]
     """Its config dataclass (:mod:`pgmm.config`)."""
     learner: str
     """``"module:Class"`` of its learner under :mod:`pgmm.algorithms`."""
 
-    def learner_class(self) -> type:
+    def learner_class(self) -> Learner:
         """The learner class (imports its module, and so torch)."""
         module, cls = self.learner.split(":")
-        return getattr(import_module(f"{__name__}.{module}"), cls)
+        learner: Learner = getattr(import_module(f"{__name__}.{module}"), cls)
+        return learner
 
 
 # In the column order of the paper's Table I, with the two algorithms it does not compare last.
@@ -77,12 +88,12 @@ def algorithm(name: str, *, argument: str = "algo") -> AlgorithmInfo:
     return ALGORITHMS[name]
 
 
-def config_class(name: str) -> type:
+def config_class(name: str) -> type[AlgorithmConfig]:
     """The config dataclass of algorithm ``name``."""
     return algorithm(name).config_class
 
 
-def learner_class(name: str) -> type:
+def learner_class(name: str) -> Learner:
     """The learner class of algorithm ``name`` (imports its module)."""
     return algorithm(name).learner_class()
 
