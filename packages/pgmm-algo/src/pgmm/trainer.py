@@ -17,9 +17,9 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn, Protocol, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO
 
-from pgmm.algorithms import learner_class
+from pgmm.algorithms import Algorithm, learner_class
 from pgmm.archive import ParetoArchive
 from pgmm.runs import RunFolder
 from pgmm.settings import Settings
@@ -28,19 +28,6 @@ from pgmm.workbench import Workbench, torch_threads
 
 if TYPE_CHECKING:
     from tqdm import tqdm
-
-
-class Algorithm(Protocol):
-    """What :func:`train` drives: a learner of :mod:`pgmm.algorithms`."""
-
-    archive: ParetoArchive
-    iteration: int
-
-    def iteration_cost(self) -> int: ...
-    def iterate(self) -> None: ...
-    def state_dict(self) -> dict[str, Any]: ...
-    def load_state_dict(self, state: dict[str, Any]) -> None: ...
-    def meta_policy_state(self) -> dict[str, Any] | None: ...
 
 
 @dataclass

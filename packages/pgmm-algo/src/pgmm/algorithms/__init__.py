@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import import_module
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pgmm.config import (
     AlgorithmConfig,
@@ -23,14 +23,29 @@ from pgmm.config import (
 )
 
 if TYPE_CHECKING:
-    from pgmm.trainer import Algorithm
+    from pgmm.archive import ParetoArchive
     from pgmm.workbench import Workbench
 
+
+class Algorithm(Protocol):
+    """What :func:`pgmm.trainer.train` drives: a learner of this package."""
+
+    archive: ParetoArchive
+    iteration: int
+
+    def iteration_cost(self) -> int: ...
+    def iterate(self) -> None: ...
+    def state_dict(self) -> dict[str, Any]: ...
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+    def meta_policy_state(self) -> dict[str, Any] | None: ...
+
+
 # A learner class, called with a workbench and a config of its algorithm's config class.
-Learner = Callable[["Workbench", AlgorithmConfig], "Algorithm"]
+Learner = Callable[["Workbench", AlgorithmConfig], Algorithm]
 
 __all__ = [
     "ALGORITHMS",
+    "Algorithm",
     "AlgorithmInfo",
     "algorithm",
     "algorithm_label",
