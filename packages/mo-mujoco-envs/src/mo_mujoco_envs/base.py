@@ -47,6 +47,7 @@ import mujoco
 import numpy as np
 from gymnasium.spaces import Box
 from gymnasium.utils import EzPickle
+from numpy.typing import ArrayLike
 
 from mo_mujoco_envs.models import compile_model
 
@@ -83,7 +84,7 @@ def check_noise_scale(reset_noise_scale: float) -> float:
     return scale
 
 
-def check_bool(value: Any, name: str) -> bool:
+def check_bool(value: object, name: str) -> bool:
     if not isinstance(value, bool | np.bool_):
         raise ValueError(f"{name}: expected a bool, got {value!r}")
     return bool(value)
@@ -284,7 +285,7 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
             self.render()
         return self.observe(self._fields), {}
 
-    def set_state(self, qpos: Any, qvel: Any) -> None:
+    def set_state(self, qpos: ArrayLike, qvel: ArrayLike) -> None:
         """Set the joint positions and velocities, as gymnasium's ``MujocoEnv.set_state``.
 
         The next step's objectives compare against this state.
