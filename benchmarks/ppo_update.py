@@ -5,8 +5,8 @@ Prints milliseconds per full PPO update (2048 samples per policy, 10 epochs, 32 
 
 - ``stacked``: :func:`pgmm.ppo.ppo_update` on a :class:`pgmm.nets.StackedPolicy` (one batched
   forward/backward per minibatch for all K, the backward written out in numpy);
-- ``bmm+autograd``: the same stack and loss (:func:`pgmm.ppo.ppo_loss`) through ``torch.baddbmm``
-  and autograd;
+- ``bmm+autograd``: the same stack and loss (``ppo_loss`` of the tests' reference,
+  ``tests/algo/reference.py``) through ``torch.baddbmm`` and autograd;
 - ``vmap``: the same maths with ``torch.func.vmap`` over ``functional_call`` of one policy;
 - ``loop``: K separate ``nn.Sequential`` actor-critics with their own Adam, one after another
   (the usual way, as in morl-baselines' PGMORL).
@@ -46,8 +46,12 @@ from torch.func import functional_call, vmap
 
 from pgmm.config import PPOConfig
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import PPOBatch, clip_grad_norm_per_policy_, make_optimizer, ppo_loss, ppo_update
+from pgmm.ppo import PPOBatch, clip_grad_norm_per_policy_, make_optimizer, ppo_update
 from pgmm.rollout import RolloutCollector
+
+# The tests' reference and toy env are imported where used, from this checkout: the
+# --iteration-child processes run another checkout's pgmm, which they may not fit.
+ROOT = Path(__file__).resolve().parents[1]
 
 OBS, ACT, M, S = 17, 6, 2, 2048
 CONFIG = PPOConfig()
@@ -128,17 +132,20 @@ def loop_update(models, optimizers, batch: PPOBatch) -> None:
 # ------------------------------------------------------- the stack through autograd
 def autograd_update(policy: StackedPolicy, optimizer, batch: PPOBatch) -> None:
     """The stacked update with torch.baddbmm forward and autograd backward (ppo_loss)."""
+    sys.path.insert(0, str(ROOT))
+    from tests.algo.reference import assign_gradients, ppo_loss
+
     k, size = batch.num_policies, S // CONFIG.num_minibatches
-    x_all = policy.normalize_observations(batch.obs)
     rows = torch.arange(k)[:, None]
-    data = (x_all, batch.actions, batch.log_prob, batch.advantages, batch.returns)
+    data = (batch.obs, batch.actions, batch.log_prob, batch.advantages, batch.returns)
+    parameters = list(policy.parameters())
     for _ in range(CONFIG.update_epochs):
         order = torch.rand(k, S).argsort(dim=1)
         epoch = [d[rows, order] for d in data]
         for start in range(0, S, size):
             mb = [d[:, start : start + size] for d in epoch]
             loss = ppo_loss(policy, *mb, config=CONFIG)
-            grads = policy.assign_gradients(torch.autograd.grad(loss.sum(), policy.parameter_list))
+            grads = assign_gradients(policy, torch.autograd.grad(loss.sum(), parameters))
             clip_grad_norm_per_policy_(grads, CONFIG.max_grad_norm)
             optimizer.step()
 
@@ -226,7 +233,7 @@ def bench_forward(k: int, e: int, repeats: int, n: int = 2000) -> tuple[float, f
 
 
 def bench_collect(k: int, e: int, repeats: int, steps: int = 256) -> tuple[float, float]:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    sys.path.insert(0, str(ROOT))
     from tests.algo.toy_env import make_toy_vector_env
 
     env = make_toy_vector_env(k * e, seed=0)
@@ -290,7 +297,7 @@ def iteration_updates_of(tree: Path, repeats: int, blas_threads: int | None = No
 
 
 def print_iteration_updates(before: Path | None, repeats: int, rounds: int) -> None:
-    trees: list[tuple[str, Path, int | None]] = [("now", Path(__file__).resolve().parents[1], None)]
+    trees: list[tuple[str, Path, int | None]] = [("now", ROOT, None)]
     if before:
         # before with numpy's default BLAS threads, and with one (as the update now runs)
         trees += [("before", before, None), ("before 1blas", before, 1)]

@@ -12,6 +12,7 @@ from torch import nn
 from pgmm.config import PPOConfig
 from pgmm.nets import StackedPolicy
 from pgmm.ppo import clip_grad_norm_per_policy_
+from tests.algo.reference import assign_gradients
 
 OBS, ACT, M = 5, 3, 2
 
@@ -112,7 +113,7 @@ def test_gradients_of_one_policy_leave_the_others_alone():
     obs, actions = _obs(3), torch.randn(3, 7, ACT)
     lp, _, values = policy.evaluate_actions(obs, actions)
     loss = lp[1].sum() + values[1].square().sum()
-    grads = policy.assign_gradients(torch.autograd.grad(loss, policy.parameter_list))
+    grads = assign_gradients(policy, torch.autograd.grad(loss, list(policy.parameters())))
     assert grads[1].abs().sum() > 0
     assert grads[0].abs().sum() == 0
     assert grads[2].abs().sum() == 0
@@ -140,7 +141,7 @@ def test_train_backward_matches_autograd():
 
     out = (_mlp(x, policy._actor_layers) * grad_mean).sum() + (policy.log_std * grad_log_std).sum()
     out = out + (_mlp(x, policy._critic_layers) * grad_values).sum()
-    reference = policy.assign_gradients(torch.autograd.grad(out, policy.parameter_list))
+    reference = assign_gradients(policy, torch.autograd.grad(out, list(policy.parameters())))
     torch.testing.assert_close(manual, reference, atol=1e-5, rtol=1e-5)
 
 

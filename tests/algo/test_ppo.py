@@ -1,6 +1,5 @@
-"""The PPO core's pure functions against hand-computed values, and the batched update."""
-
-import math
+"""The PPO core's pure functions against hand-computed values, and the batched update against
+the autograd form of its loss (tests/algo/reference.py)."""
 
 import numpy as np
 import pytest
@@ -9,114 +8,44 @@ import torch
 from pgmm.config import PPOConfig
 from pgmm.evaluation import evaluate
 from pgmm.nets import StackedPolicy
+from pgmm.normalization import merge_moments_
 from pgmm.ppo import (
     PPOBatch,
-    RunningMoments,
     clip_grad_norm_per_policy_,
-    clipped_policy_loss,
     gae,
     linear_lr,
     load_optimizer_policy_state,
     make_batch,
     make_optimizer,
-    merge_moments_,
-    merge_running_moments,
     normalise,
     optimizer_policy_state,
-    ppo_loss,
     ppo_update,
     scalarise,
-    scale_rewards,
-    value_loss,
 )
 from pgmm.rollout import RolloutCollector
+from tests.algo import reference
 from tests.algo.toy_env import make_toy_vector_env
 
 
 # ------------------------------------------------------------------------ running moments
-def test_merge_running_moments_hand_computed():
-    # {1} merged with {2, 4} (mean 3, population variance 1) is {1, 2, 4}
-    m = merge_running_moments([1.0], [0.0], 1.0, [3.0], [1.0], 2.0)
-    assert m.mean == pytest.approx([7 / 3])
-    assert m.var == pytest.approx([14 / 9])
-    assert m.count == 3.0
+def test_merge_moments_hand_computed():
+    # {1} merged with {2, 4} is {1, 2, 4}: mean 7/3, population variance 14/9
+    mean, var, count = np.array([1.0]), np.array([0.0]), np.array(1.0)
+    merge_moments_(mean, var, count, np.array([[2.0], [4.0]]))
+    assert mean == pytest.approx([7 / 3])
+    assert var == pytest.approx([14 / 9])
+    assert count == 3.0
 
 
-def test_merge_running_moments_equals_moments_of_the_union():
+def test_merge_moments_equals_moments_of_the_union_per_group():
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=(2, 7, 3)), rng.normal(2.0, 3.0, size=(2, 5, 3))
-    m = merge_running_moments(
-        a.mean(1), a.var(1), np.full(2, 7.0), b.mean(1), b.var(1), np.full(2, 5.0)
-    )
+    mean, var, count = a.mean(1), a.var(1), np.full(2, 7.0)
+    merge_moments_(mean, var, count, b)
     union = np.concatenate([a, b], axis=1)
-    np.testing.assert_allclose(m.mean, union.mean(1))
-    np.testing.assert_allclose(m.var, union.var(1))
-    np.testing.assert_array_equal(m.count, [12.0, 12.0])
-
-
-def test_merge_running_moments_torch_and_inputs_unchanged():
-    mean, var, count = torch.zeros(2, 3, dtype=torch.float64), torch.ones(2, 3), torch.ones(2)
-    m = merge_running_moments(mean, var, count, mean + 1, var, count)
-    assert isinstance(m.mean, torch.Tensor)
-    torch.testing.assert_close(m.mean, torch.full((2, 3), 0.5, dtype=torch.float64))
-    torch.testing.assert_close(m.var, torch.full((2, 3), 1.25, dtype=torch.float64))
-    assert mean.abs().sum() == 0
-    assert count.tolist() == [1.0, 1.0]
-
-
-def test_merge_moments_in_place_matches_the_pure_function():
-    rng = np.random.default_rng(1)
-    mean, var, count = rng.normal(size=(3, 4)), rng.uniform(1, 2, (3, 4)), np.full(3, 10.0)
-    batch = rng.normal(size=(3, 6, 4))
-    expected = merge_running_moments(mean, var, count, batch.mean(1), batch.var(1), np.full(3, 6.0))
-    merge_moments_(mean, var, count, batch)
-    for got, want in zip((mean, var, count), expected, strict=True):
-        np.testing.assert_allclose(got, want)
-
-
-# -------------------------------------------------------------------------- reward scaler
-def test_scale_rewards_hand_computed_two_steps():
-    # One env, one objective, γ = 0.5, prior moments (mean 0, var 1, count 1).
-    moments = RunningMoments(np.zeros((1, 1)), np.ones((1, 1)), np.ones(1))
-    ret = np.zeros((1, 1, 1))
-    # step 1: return 2; moments of {prior, 2}: mean 1, var (1 + 0 + 4·½)/2 = 1.5
-    out = scale_rewards([[[2.0]]], ret, [[False]], moments, gamma=0.5)
-    assert out.returns[0, 0, 0] == pytest.approx(2.0)
-    assert out.moments.var[0, 0] == pytest.approx(1.5)
-    assert out.rewards[0, 0, 0] == pytest.approx(2.0 / math.sqrt(1.5 + 1e-8))
-    # step 2 ends the episode: return 0.5·2 + 2 = 3; var (1.5·2 + 0 + 2²·(2·1/3))/3 = 17/9
-    out = scale_rewards([[[2.0]]], out.returns, [[True]], out.moments, gamma=0.5)
-    assert out.moments.mean[0, 0] == pytest.approx(5 / 3)
-    assert out.moments.var[0, 0] == pytest.approx(17 / 9)
-    assert out.moments.count[0] == 3.0
-    assert out.rewards[0, 0, 0] == pytest.approx(2.0 / math.sqrt(17 / 9 + 1e-8))
-    assert out.returns[0, 0, 0] == 0.0  # reset at the episode's end
-
-
-def test_scale_rewards_clip_groups_and_no_update():
-    moments = RunningMoments(np.zeros((2, 2)), np.full((2, 2), 1e-4), np.full(2, 1e6))
-    rewards = np.array([[[1.0, -1.0]], [[0.0, 0.0]]])
-    ret = np.zeros((2, 1, 2))
-    out = scale_rewards(rewards, ret, np.zeros((2, 1), bool), moments, gamma=0.9, update=False)
-    np.testing.assert_allclose(out.rewards, [[[10.0, -10.0]], [[0.0, 0.0]]])  # ±100 clipped
-    np.testing.assert_array_equal(out.moments.var, moments.var)
-    assert ret.sum() == 0.0  # inputs unchanged
-    unclipped = scale_rewards(
-        rewards, ret, np.zeros((2, 1), bool), moments, gamma=0.9, clip=None, update=False
-    )
-    np.testing.assert_allclose(unclipped.rewards[0, 0], np.array([1, -1]) / np.sqrt(1e-4 + 1e-8))
-
-
-def test_scale_rewards_rejects_mismatched_shapes():
-    moments = RunningMoments(np.zeros((1, 2)), np.ones((1, 2)), np.ones(1))
-    with pytest.raises(ValueError, match="dones"):
-        scale_rewards(
-            np.zeros((1, 3, 2)), np.zeros((1, 3, 2)), np.zeros((1, 2)), moments, gamma=0.9
-        )
-    with pytest.raises(ValueError, match="returns"):
-        scale_rewards(
-            np.zeros((1, 3, 2)), np.zeros((1, 2, 2)), np.zeros((1, 3)), moments, gamma=0.9
-        )
+    np.testing.assert_allclose(mean, union.mean(1))
+    np.testing.assert_allclose(var, union.var(1))
+    np.testing.assert_array_equal(count, [12.0, 12.0])
 
 
 # ----------------------------------------------------------------------------------- GAE
@@ -184,44 +113,14 @@ def test_gae_rejects_bad_arguments():
         gae(ok[0], ok[0], ok[0], ok[1], np.zeros((3, 2)), gamma=0.9, gae_lambda=0.9)
 
 
-# ---------------------------------------------------------------- scalarisation, losses
+# ---------------------------------------------------------------- scalarisation, clipping
 def test_scalarise_and_normalise():
     adv = np.array([[[1.0, 2.0], [3.0, -1.0]]])
     np.testing.assert_allclose(scalarise(adv, [[[0.25, 0.75]]]), [[1.75, 0.0]])
-    torch.testing.assert_close(
-        scalarise(torch.tensor(adv), torch.tensor([0.5, 0.5], dtype=torch.float64)),
-        torch.tensor([[1.5, 1.0]], dtype=torch.float64),
-    )
     x = np.array([[1.0, 2.0, 3.0], [2.0, 2.0, 5.0]])
     np.testing.assert_allclose(normalise(x, eps=0.0)[0], [-1.0, 0.0, 1.0])
-    torch.testing.assert_close(normalise(torch.tensor(x)), torch.tensor(normalise(x)))
-
-
-def test_clipped_policy_loss_four_clip_cases():
-    # (A, δ): (1, 1.5) clipped at 1.2; (1, 0.5) unclipped; (−1, 1.5) unclipped; (−1, 0.5) clipped
-    adv = torch.tensor([[1.0, 1.0, -1.0, -1.0]])
-    log_prob = torch.log(torch.tensor([[1.5, 0.5, 1.5, 0.5]])).requires_grad_()
-    out = clipped_policy_loss(log_prob, torch.zeros(1, 4), adv, clip_coef=0.2)
-    assert out.loss.item() == pytest.approx((-1.2 - 0.5 + 1.5 + 0.8) / 4)
-    assert out.clip_fraction.item() == 1.0
-    kl = np.mean([r - 1 - math.log(r) for r in (1.5, 0.5, 1.5, 0.5)])
-    assert out.approx_kl.item() == pytest.approx(kl, rel=1e-6)
-    (grad,) = torch.autograd.grad(out.loss.sum(), log_prob)
-    # no gradient where the clipped term is the max; −A·δ/4 elsewhere
-    np.testing.assert_allclose(grad.numpy(), [[0.0, -0.5 / 4, 1.5 / 4, 0.0]], atol=1e-7)
-
-
-def test_clipped_policy_loss_inside_the_clip_range_and_per_policy():
-    log_prob = torch.log(torch.tensor([[1.1, 1.1], [1.0, 1.0]]))
-    adv = torch.tensor([[2.0, 2.0], [1.0, -1.0]])
-    out = clipped_policy_loss(log_prob, torch.zeros(2, 2), adv, clip_coef=0.2)
-    torch.testing.assert_close(out.loss, torch.tensor([-2.2, 0.0]))
-    torch.testing.assert_close(out.clip_fraction, torch.zeros(2))
-
-
-def test_value_loss_hand_computed():
-    values = torch.tensor([[[1.0, 2.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 0.0]]])
-    torch.testing.assert_close(value_loss(values, torch.zeros(2, 2, 2)), torch.tensor([0.625, 0.0]))
+    np.testing.assert_allclose(normalise(x), reference.normalise(torch.tensor(x)).numpy())
+    assert normalise(x.astype(np.float32)).dtype == np.float32
 
 
 def test_clip_grad_norm_per_policy():
@@ -249,28 +148,22 @@ def _rollout(k=2, e=2, steps=12, max_steps=5, seed=0):
     return policy, collector.collect(policy, steps)
 
 
-@pytest.mark.parametrize("recompute_values", [False, True])
-def test_make_batch_matches_gae_with_truncation_bootstrap(recompute_values):
+def test_make_batch_matches_gae_with_truncation_bootstrap():
     policy, rollout = _rollout()
     config = PPOConfig(gamma=0.9, gae_lambda=0.8)
     prefs = np.array([[0.3, 0.7], [1.0, 0.0]])
-    batch = make_batch(rollout, policy, prefs, config=config, recompute_values=recompute_values)
+    batch = make_batch(rollout, policy, prefs, config=config)
     k, t, e = rollout.log_prob.shape
     assert rollout.truncated[:, 4].all()
     assert rollout.truncated.sum() == 2 * k * e
 
-    if recompute_values:
-        v = policy.values(rollout.obs.reshape(k, t * e, 3)).numpy().reshape(k, t, e, 2)
-        next_v = np.concatenate([v[:, 1:], policy.values(rollout.last_obs).numpy()[:, None]], 1)
-        final_v = policy.values(rollout.final_obs.reshape(k, t * e, 3)).numpy()
-        next_v = np.where(rollout.truncated[..., None], final_v.reshape(k, t, e, 2), next_v)
-    else:
-        v, next_v = rollout.values, rollout.next_values
     done = rollout.terminated | rollout.truncated
-    arrays = (rollout.rewards, v, next_v, rollout.terminated, done)
+    arrays = (rollout.rewards, rollout.values, rollout.next_values, rollout.terminated, done)
     adv, ret = gae(*(np.moveaxis(a, 1, 0) for a in arrays), gamma=0.9, gae_lambda=0.8)
     adv, ret = np.moveaxis(adv, 0, 1), np.moveaxis(ret, 0, 1)
+    # each objective's advantage back in raw units before the weighted sum (PGMORL)
     scale = np.sqrt(policy.ret_var.numpy() + 1e-8)[:, None, None, :]
+    assert not np.allclose(scale, 1.0)
     expected = (adv * scale * prefs[:, None, None, :]).sum(-1).reshape(k, t * e)
     np.testing.assert_allclose(batch.advantages.numpy(), expected, rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(
@@ -280,7 +173,7 @@ def test_make_batch_matches_gae_with_truncation_bootstrap(recompute_values):
     assert batch.actions.shape == (k, t * e, 2)
 
 
-def test_make_batch_log_prob_options_and_no_unscaling():
+def test_make_batch_log_prob_options_and_no_scaling():
     policy, rollout = _rollout()
     prefs = np.full((2, 2), 0.5)
     config = PPOConfig()
@@ -292,9 +185,14 @@ def test_make_batch_log_prob_options_and_no_unscaling():
     torch.testing.assert_close(recomputed.log_prob, log_prob)
     recorded = make_batch(rollout, policy, prefs, config=config, recompute_log_prob=False)
     np.testing.assert_array_equal(recorded.log_prob.numpy(), rollout.log_prob.reshape(2, -1))
-    raw = make_batch(rollout, policy, prefs, config=config, unscale_advantages=False)
-    assert not torch.allclose(raw.advantages, recomputed.advantages)
-    torch.testing.assert_close(raw.returns, recomputed.returns)
+    # without reward scaling the advantages are scalarised as they are
+    unscaled = PPOConfig(scale_rewards=False, gamma=0.9, gae_lambda=0.8)
+    raw = make_batch(rollout, policy, prefs, config=unscaled, recompute_log_prob=False)
+    done = rollout.terminated | rollout.truncated
+    arrays = (rollout.rewards, rollout.values, rollout.next_values, rollout.terminated, done)
+    adv, _ = gae(*(np.moveaxis(a, 1, 0) for a in arrays), gamma=0.9, gae_lambda=0.8)
+    expected = (np.moveaxis(adv, 0, 1) * 0.5).sum(-1).reshape(2, -1)
+    np.testing.assert_allclose(raw.advantages.numpy(), expected, rtol=1e-4, atol=1e-5)
 
 
 def test_make_batch_rejects_bad_preferences_and_policy():
@@ -305,7 +203,7 @@ def test_make_batch_rejects_bad_preferences_and_policy():
         make_batch(rollout, policy.select([0]), np.ones((1, 2)), config=PPOConfig())
 
 
-def test_batch_select_and_merge_policies():
+def test_batch_merge_policies_and_shape_checks():
     k, s = 3, 4
     batch = PPOBatch(
         torch.randn(k, s, 5),
@@ -318,7 +216,6 @@ def test_batch_select_and_merge_policies():
     assert merged.num_policies == 1
     assert merged.num_samples == k * s
     torch.testing.assert_close(merged.advantages[0], torch.arange(k * s, dtype=torch.float32))
-    torch.testing.assert_close(batch.select([2, 0]).advantages[0], batch.advantages[2])
     with pytest.raises(ValueError, match="returns"):
         PPOBatch(
             torch.randn(k, s, 5),
@@ -356,21 +253,26 @@ def test_one_update_step_follows_the_autograd_gradient_of_ppo_loss(normalize_adv
     policy = StackedPolicy(3, 4, 2, 2, init_log_std=-0.5, generator=g)
     policy.update_obs_normalizer(torch.randn(3, 50, 4, generator=g))
     batch = _random_batch(3, 64, g)
-    reference = policy.copy()
+    oracle = policy.copy()
 
     ppo_update(policy, make_optimizer(policy, config), batch, config=config, learning_rate=1e-3)
 
-    x = reference.normalize_observations(batch.obs)
-    loss = ppo_loss(
-        reference, x, batch.actions, batch.log_prob, batch.advantages, batch.returns, config=config
+    loss = reference.ppo_loss(
+        oracle,
+        batch.obs,
+        batch.actions,
+        batch.log_prob,
+        batch.advantages,
+        batch.returns,
+        config=config,
     )
-    grads = reference.assign_gradients(torch.autograd.grad(loss.sum(), reference.parameter_list))
-    assert grads.abs().max() > 0
-    optimizer = make_optimizer(reference, config)
+    grads = torch.autograd.grad(loss.sum(), list(oracle.parameters()))
+    assert reference.assign_gradients(oracle, grads).abs().max() > 0
+    optimizer = make_optimizer(oracle, config)
     for group in optimizer.param_groups:
         group["lr"] = 1e-3
     optimizer.step()
-    torch.testing.assert_close(policy.flat_parameters, reference.flat_parameters, atol=1e-6, rtol=0)
+    torch.testing.assert_close(policy.flat_parameters, oracle.flat_parameters, atol=1e-6, rtol=0)
 
 
 def test_update_of_a_stack_equals_updates_of_each_policy_alone():
@@ -395,7 +297,7 @@ def test_update_of_a_stack_equals_updates_of_each_policy_alone():
         ppo_update(
             policy,
             make_optimizer(policy, config),
-            batch.select([k]),
+            reference.select_policies(batch, [k]),
             config=config,
             learning_rate=3e-4,
             generator=g,

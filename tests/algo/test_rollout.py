@@ -7,8 +7,9 @@ from gymnasium.vector import AutoresetMode
 
 from pgmm.config import PPOConfig
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import RunningMoments, merge_moments_, scale_rewards, scale_rewards_
+from pgmm.normalization import merge_moments_
 from pgmm.rollout import RolloutCollector, _final_observations
+from tests.algo.reference import scale_rewards_
 from tests.algo.toy_env import make_toy_vector_env
 
 
@@ -67,10 +68,10 @@ def test_next_values_bootstrap_truncations_and_not_terminations():
     r = collector.collect(policy, 16, update_normalizers=False)  # a fixed critic
     assert r.terminated[0].any()
     assert r.truncated[1].any()
-    shifted = np.concatenate([r.values[:, 1:], policy.values_numpy(r.last_obs)[:, None]], 1)
+    shifted = np.concatenate([r.values[:, 1:], policy.values(r.last_obs)[:, None]], 1)
     running = ~r.dones
     np.testing.assert_allclose(r.next_values[running], shifted[running], rtol=1e-6)
-    final = np.stack([policy.values_numpy(r.final_obs[:, t]) for t in range(16)], axis=1)
+    final = np.stack([policy.values(r.final_obs[:, t]) for t in range(16)], axis=1)
     np.testing.assert_allclose(r.next_values[r.truncated], final[r.truncated], rtol=1e-6)
     assert np.all(r.next_values[r.terminated] == 0.0)
 
@@ -93,7 +94,7 @@ def test_termination_and_episode_returns(constant_policy):
     assert set(r.episode_lengths[0]) <= {2, 3, 4}
 
 
-def test_rewards_are_scaled_like_the_pure_scaler_and_moments_update():
+def test_rewards_are_scaled_like_the_reference_scaler_and_moments_update():
     k, e, t = 2, 2, 9
     collector = RolloutCollector(
         make_toy_vector_env(k * e, max_episode_steps=4, seed=1),
@@ -103,15 +104,16 @@ def test_rewards_are_scaled_like_the_pure_scaler_and_moments_update():
     )
     policy = StackedPolicy(k, 3, 2, 2, generator=torch.Generator().manual_seed(1))
     r = collector.collect(policy, t)
-    moments = RunningMoments(np.zeros((k, 2)), np.ones((k, 2)), np.full(k, 1e-4))
+    mean, var, count = np.zeros((k, 2)), np.ones((k, 2)), np.full(k, 1e-4)
     returns = np.zeros((k, e, 2))
     for step in range(t):
         done = r.terminated[:, step] | r.truncated[:, step]
-        out = scale_rewards(r.raw_rewards[:, step], returns, done, moments, gamma=0.9)
-        np.testing.assert_allclose(r.rewards[:, step], out.rewards, rtol=1e-6)
-        returns, moments = out.returns, out.moments
-    np.testing.assert_allclose(policy.ret_var.numpy(), moments.var)
-    np.testing.assert_allclose(policy.ret_count.numpy(), moments.count)
+        scaled = scale_rewards_(
+            r.raw_rewards[:, step], returns, done, mean, var, count, gamma=0.9, clip=10.0
+        )
+        np.testing.assert_allclose(r.rewards[:, step], scaled, rtol=1e-6)
+    np.testing.assert_allclose(policy.ret_var.numpy(), var)
+    np.testing.assert_allclose(policy.ret_count.numpy(), count)
     # observation moments absorbed exactly the observations acted on
     np.testing.assert_allclose(policy.obs_count.numpy(), t * e + 1e-4)
     flat = r.obs.reshape(k, t * e, 3)
@@ -195,8 +197,8 @@ def test_bad_arguments_are_named():
 
 
 def _reference_collect(collector, policy, t_len, rng):
-    """The collector's loop written step by step with the public pieces: StackedPolicy.act,
-    merge_moments_ and scale_rewards_ (the oracle of its batched bookkeeping)."""
+    """The collector's loop written step by step with StackedPolicy.act, merge_moments_ and the
+    reference's scale_rewards_ (the oracle of its batched bookkeeping)."""
     k, e, env = collector.num_policies, collector.envs_per_policy, collector.env
     n, d, m = env.num_envs, collector.obs_dim, collector.reward_dim
     obs = collector._obs.copy()
@@ -222,12 +224,11 @@ def _reference_collect(collector, policy, t_len, rng):
             policy.ret_count.numpy(),
             gamma=collector.gamma,
             clip=collector.reward_clip,
-            update=True,
         )
         final = np.zeros((k, e, m), np.float32)
         if (trunc & ~term).any():
             final_obs = np.where(done.reshape(n, 1), info["final_obs"], 0.0).reshape(k, e, d)
-            v = policy.values_numpy(final_obs)
+            v = policy.values(final_obs)
             final = np.where((trunc & ~term).reshape(k, e, 1), v, 0.0)
         values_ = (None, act, logp, value, scaled.astype(np.float32), final)
         for name, value_ in zip(out, values_, strict=True):

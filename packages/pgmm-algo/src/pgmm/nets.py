@@ -8,7 +8,7 @@ per layer whatever K is. The policies never interact: policy k's outputs depend 
 of the parameters, and so do its gradients.
 
 Three ways through the same networks, all reading the same parameter memory: torch with
-autograd (:meth:`StackedPolicy.evaluate_actions`, the reference and the flexible path), numpy
+autograd (:meth:`StackedPolicy.evaluate_actions`, the flexible path), numpy
 for acting (:meth:`StackedPolicy.act`: one env step's few observations cost far less per call
 in numpy than in torch), and a numpy forward/backward pair for the PPO update
 (:meth:`StackedPolicy.train_forward`, :meth:`StackedPolicy.train_backward`). The tests hold
@@ -265,13 +265,9 @@ class StackedPolicy(nn.Module):
 
     @property
     def flat_gradients(self) -> torch.Tensor:
-        """The ``[K, P]`` gradient buffer that :meth:`assign_gradients` fills."""
+        """The ``[K, P]`` gradient buffer that :meth:`train_backward` fills (a live view); the
+        module's parameters, in ``parameters()`` order, are laid out in its columns."""
         return self._flat_grad
-
-    @property
-    def parameter_list(self) -> list[torch.Tensor]:
-        """The module's parameters, in the column order of :attr:`flat_parameters`."""
-        return [getattr(self, name) for name in self._param_names]
 
     @property
     def policy_parameters(self) -> list[torch.Tensor]:
@@ -279,13 +275,6 @@ class StackedPolicy(nn.Module):
         of :attr:`flat_gradients` as ``.grad``: the parameters to give an optimiser, which then
         keeps its state (e.g. Adam's step count) per policy."""
         return self._rows
-
-    def assign_gradients(self, grads: Sequence[torch.Tensor]) -> torch.Tensor:
-        """Write gradients for :attr:`parameter_list` into :attr:`flat_gradients` (returned)."""
-        if self._rows[0].grad is None:  # an optimiser's zero_grad() detached the buffer
-            self._attach_gradients()
-        torch.cat([g.reshape(self._k, -1) for g in grads], dim=1, out=self._flat_grad)
-        return self._flat_grad
 
     def _attach_gradients(self) -> None:
         for row, grad in zip(self._rows, self._flat_grad, strict=True):
@@ -370,7 +359,7 @@ class StackedPolicy(nn.Module):
             )
         return ws
 
-    def values_numpy(self, obs: np.ndarray) -> np.ndarray:
+    def values(self, obs: np.ndarray) -> np.ndarray:
         """The critic part of :meth:`act`: values ``[K, B, m]`` float32 for raw observations."""
         return self.critic_numpy(self._normalize_numpy(obs))
 
@@ -400,12 +389,7 @@ class StackedPolicy(nn.Module):
 
         Differentiable with respect to the parameters; ``obs`` are raw observations.
         """
-        return self.evaluate_normalized(self.normalize_observations(obs), actions)
-
-    def evaluate_normalized(
-        self, x: torch.Tensor, actions: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """:meth:`evaluate_actions` for observations already passed through the normaliser."""
+        x = self.normalize_observations(obs)
         mean = _mlp(x, self._actor_layers)
         log_std = self.log_std
         z = (actions - mean) * torch.exp(-log_std)[:, None]
@@ -421,7 +405,7 @@ class StackedPolicy(nn.Module):
 
         The training engine of :func:`pgmm.ppo.ppo_update`: a forward and a hand-written
         backward pass in numpy cost a fraction of autograd's per-operation overhead for these
-        small networks. :meth:`evaluate_normalized` is the same function with autograd.
+        small networks. :meth:`evaluate_actions` is the same function with autograd.
         """
         ws = self._workspace(x.shape[1], training=True)
         _forward_pairs(x, self._np_pairs, self._np_actor[-1], self._np_critic[-1], ws)
@@ -451,11 +435,6 @@ class StackedPolicy(nn.Module):
         )
         np.copyto(self._np_log_std_grad, grad_log_std)
         return self._flat_grad
-
-    def values(self, obs: torch.Tensor | np.ndarray) -> torch.Tensor:
-        """Vector value estimates ``[K, B, m]`` for raw observations (no gradients)."""
-        with torch.inference_mode():
-            return _mlp(self.normalize_observations(obs), self._critic_layers)
 
     def _check_obs(self, obs: torch.Tensor | np.ndarray) -> torch.Tensor:
         obs = torch.as_tensor(obs)

@@ -5,23 +5,23 @@ The pieces of Section IV.B of the paper, as small functions:
 - a vectorised value function V(s) ∈ R^m, trained with the MSE to per-objective GAE(λ) returns;
 - the per-objective advantages scalarised by the task's preference ω, A_ω = ωᵀA, then
   normalised; the clipped PPO surrogate on A_ω;
-- the running normalisers (:mod:`pgmm.normalization`, re-exported here): observation moments
-  and, per objective, the moments of the discounted return whose standard deviation scales
-  that objective's reward (PGMORL).
+- the running normalisers live in :mod:`pgmm.normalization` (observation moments and, per
+  objective, the moments of the discounted return whose standard deviation scales that
+  objective's reward, as PGMORL).
 
 :func:`ppo_update` runs the whole update of K policies at once on a
 :class:`~pgmm.nets.StackedPolicy`: one batched forward and backward per minibatch, with each
 policy shuffling its own samples, its own gradient-norm clipping and its own Adam state
 (one Adam parameter per policy, :func:`make_optimizer`), so the result is that of K
 independent PPO learners. Its gradient is written out by hand in numpy, because for networks
-this small autograd's per-operation overhead would dominate; :func:`ppo_loss` is the same
-objective in autograd form, and the tests hold the two to each other.
+this small autograd's per-operation overhead would dominate; the tests hold it to the same
+objective written with autograd (``tests/algo/reference.py``).
 
 Choices where the paper is silent (the defaults follow PGMORL's reference code):
 
 - Rewards are scaled per objective for learning, but the per-objective advantages are
   multiplied back by the return scale before the weighted sum, so ω weighs the objectives in
-  their raw units, as in PGMORL (``unscale_advantages`` in :func:`make_batch`).
+  their raw units, as in PGMORL (:func:`make_batch`).
 - The value loss is ``0.5 · mean((V − V̂)²)`` over samples and objectives (PGMORL), i.e. the
   paper's E‖V − V̂‖² divided by 2m; it is weighted by ``value_coef``.
 - A time-limit truncation bootstraps from V of the episode's final observation; a termination
@@ -35,21 +35,13 @@ from __future__ import annotations
 import contextlib
 import functools
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
 from pgmm.nets import LOG_SQRT_2PI
-from pgmm.normalization import (
-    NORM_EPS,
-    RunningMoments,
-    ScaledRewards,
-    merge_moments_,
-    merge_running_moments,
-    scale_rewards,
-    scale_rewards_,
-)
+from pgmm.normalization import NORM_EPS
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -60,31 +52,19 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PPOBatch",
-    "PolicyLoss",
-    "RunningMoments",
-    "ScaledRewards",
     "clip_grad_norm_per_policy_",
-    "clipped_policy_loss",
     "gae",
     "linear_lr",
     "load_optimizer_policy_state",
     "make_batch",
     "make_optimizer",
-    "merge_moments_",
-    "merge_running_moments",
     "normalise",
     "optimizer_policy_state",
-    "ppo_loss",
     "ppo_update",
     "scalarise",
-    "scale_rewards",
-    "scale_rewards_",
-    "value_loss",
 ]
 
 _ADV_EPS = 1e-8  # added to the advantage std, as CleanRL
-
-Array = Any  # numpy array or torch tensor: the moment and scalarisation helpers take either
 
 
 # ------------------------------------------------------------------------- advantages
@@ -160,95 +140,33 @@ def gae(
     return advantages, advantages + values
 
 
-def scalarise(advantages: Array, preferences: Array, /) -> Array:
+def scalarise(advantages: ArrayLike, preferences: ArrayLike, /) -> np.ndarray:
     """Weighted-sum scalarisation ωᵀA over the last axis (shapes broadcast).
-
-    Takes and returns numpy arrays or torch tensors.
 
     Examples
     --------
     >>> scalarise(np.array([[1.0, 2.0], [3.0, -1.0]]), np.array([0.25, 0.75]))
     array([1.75, 0.  ])
     """
-    if isinstance(advantages, torch.Tensor):
-        preferences = torch.as_tensor(preferences, dtype=advantages.dtype)
-        return (advantages * preferences).sum(-1)
     return (np.asarray(advantages) * np.asarray(preferences)).sum(-1)
 
 
-def normalise(x: Array, /, *, eps: float = _ADV_EPS) -> Array:
+def normalise(x: ArrayLike, /, *, eps: float = _ADV_EPS) -> np.ndarray:
     """Standardise over the last axis: ``(x − mean) / (std + eps)``, std with Bessel's correction.
 
-    Takes and returns numpy arrays or torch tensors; the last axis needs at least 2 entries.
+    The last axis needs at least 2 entries; float arrays keep their dtype.
 
     Examples
     --------
     >>> normalise(np.array([1.0, 2.0, 3.0]), eps=0.0)
     array([-1.,  0.,  1.])
     """
-    if isinstance(x, torch.Tensor):
-        std, mean = torch.std_mean(x, dim=-1, keepdim=True)
-        return (x - mean) / (std + eps)
     x = np.asarray(x)
     if not np.issubdtype(x.dtype, np.floating):
         x = x.astype(np.float64)
     centred = x - x.mean(axis=-1, keepdims=True)
     std = np.sqrt(np.square(centred).sum(axis=-1, keepdims=True) / (x.shape[-1] - 1))
     return centred / (std + eps)
-
-
-# -------------------------------------------------------------------------------- losses
-class PolicyLoss(NamedTuple):
-    """Per-policy results of :func:`clipped_policy_loss`, each reduced over the last axis."""
-
-    loss: torch.Tensor
-    clip_fraction: torch.Tensor
-    approx_kl: torch.Tensor
-
-
-def clipped_policy_loss(
-    log_prob: torch.Tensor,
-    old_log_prob: torch.Tensor,
-    advantages: torch.Tensor,
-    /,
-    *,
-    clip_coef: float,
-) -> PolicyLoss:
-    """PPO's clipped surrogate, negated for minimisation, per policy.
-
-    ``loss = mean(max(−δ·A, −clip(δ, 1 − ε, 1 + ε)·A))`` with δ = exp(log_prob − old_log_prob),
-    averaged over the last axis. Also returns the fraction of samples with |δ − 1| > ε and
-    the estimate mean((δ − 1) − log δ) of KL(old‖new), both without gradients.
-
-    Examples
-    --------
-    >>> import math
-    >>> lp = torch.tensor([[math.log(1.5), math.log(0.5)]])
-    >>> out = clipped_policy_loss(lp, torch.zeros(1, 2), torch.tensor([[1.0, 1.0]]),
-    ...                           clip_coef=0.2)
-    >>> out.loss, out.clip_fraction
-    (tensor([-0.8500]), tensor([1.]))
-    """
-    log_ratio = log_prob - old_log_prob
-    ratio = log_ratio.exp()
-    surrogate = torch.maximum(
-        -advantages * ratio, -advantages * ratio.clamp(1.0 - clip_coef, 1.0 + clip_coef)
-    )
-    with torch.no_grad():
-        clip_fraction = ((ratio - 1.0).abs() > clip_coef).to(ratio.dtype).mean(-1)
-        approx_kl = ((ratio - 1.0) - log_ratio).mean(-1)
-    return PolicyLoss(surrogate.mean(-1), clip_fraction, approx_kl)
-
-
-def value_loss(values: torch.Tensor, returns: torch.Tensor, /) -> torch.Tensor:
-    """``0.5 · mean((V − V̂)²)`` over samples and objectives (the last two axes), per policy.
-
-    Examples
-    --------
-    >>> value_loss(torch.tensor([[[1.0, 2.0]]]), torch.tensor([[[0.0, 0.0]]]))
-    tensor([1.2500])
-    """
-    return 0.5 * (values - returns).square().mean((-2, -1))
 
 
 # ------------------------------------------------------------------------------ optimiser
@@ -370,11 +288,6 @@ class PPOBatch:
         """S, samples per policy."""
         return self.log_prob.shape[1]
 
-    def select(self, indices: list[int]) -> PPOBatch:
-        """The batches of the policies at ``indices`` (repeats allowed), as a new batch."""
-        idx = torch.as_tensor(indices, dtype=torch.int64)
-        return PPOBatch(*(getattr(self, f.name)[idx] for f in fields(self)))
-
     def merge_policies(self) -> PPOBatch:
         """All K policies' samples as one policy's batch ``[1, K·S]`` (e.g. a meta-update)."""
         return PPOBatch(
@@ -393,10 +306,12 @@ def make_batch(
     *,
     config: PPOConfig,
     recompute_log_prob: bool = True,
-    recompute_values: bool = False,
-    unscale_advantages: bool = True,
 ) -> PPOBatch:
     """Per-objective GAE and preference-scalarised advantages for a rollout of K policies.
+
+    The values are the behaviour critic's, recorded in the rollout (the usual PPO choice). With
+    ``config.scale_rewards`` each objective's advantage is multiplied by its return scale
+    ``sqrt(ret_var + 1e-8)`` before scalarising, so that ω weighs raw objective units (PGMORL).
 
     Parameters
     ----------
@@ -414,14 +329,6 @@ def make_batch(
         before the first step, i.e. treats the normaliser's drift during the rollout as part of
         the environment, like normalising wrappers do. It requires ``policy`` to be (a copy
         of) the policy that collected the rollout; pass False for data of another policy.
-    recompute_values : bool, default False
-        Compute V(s_t) and V(s_{t+1}) (V(final obs) at truncations) with ``policy``'s critics
-        now, instead of using the behaviour critic's values recorded in the rollout (the
-        usual PPO choice).
-    unscale_advantages : bool, default True
-        Multiply each objective's advantage by its return scale ``sqrt(ret_var + 1e-8)``
-        before scalarising, so that ω weighs raw objective units (PGMORL). No effect when
-        ``config.scale_rewards`` is False.
 
     Returns
     -------
@@ -443,25 +350,13 @@ def make_batch(
     obs = torch.from_numpy(rollout.obs).reshape(k, s, -1)
     actions = torch.from_numpy(rollout.actions).reshape(k, s, -1)
     log_prob = torch.from_numpy(rollout.log_prob).reshape(k, s)
-    values, next_values = rollout.values, rollout.next_values
-    if recompute_log_prob or recompute_values:
+    if recompute_log_prob:
         with torch.no_grad():
-            new_log_prob, _, new_values = policy.evaluate_actions(obs, actions)
-        if recompute_log_prob:
-            log_prob = new_log_prob
-        if recompute_values:
-            values = new_values.numpy().reshape(k, t_len, e, m)
-            final = policy.values(rollout.final_obs.reshape(k, s, -1)).numpy()
-            next_values = np.concatenate(
-                [values[:, 1:], policy.values(rollout.last_obs).numpy()[:, None]], axis=1
-            )
-            next_values = np.where(
-                rollout.truncated[..., None], final.reshape(k, t_len, e, m), next_values
-            )
+            log_prob = policy.evaluate_actions(obs, actions)[0]
     adv, returns = gae(
         np.moveaxis(rollout.rewards, 1, 0),
-        np.moveaxis(values, 1, 0),
-        np.moveaxis(next_values, 1, 0),
+        np.moveaxis(rollout.values, 1, 0),
+        np.moveaxis(rollout.next_values, 1, 0),
         np.moveaxis(rollout.terminated, 1, 0),
         np.moveaxis(rollout.dones, 1, 0),
         gamma=config.gamma,
@@ -469,7 +364,7 @@ def make_batch(
     )
     adv, returns = np.moveaxis(adv, 0, 1), np.moveaxis(returns, 0, 1)
     weights = prefs
-    if unscale_advantages and config.scale_rewards:
+    if config.scale_rewards:
         weights = prefs * np.sqrt(policy.ret_var.numpy() + NORM_EPS)
     scalar_adv = scalarise(adv, weights[:, None, None, :])
     return PPOBatch(
@@ -482,32 +377,6 @@ def make_batch(
 
 
 # --------------------------------------------------------------------------------- update
-def ppo_loss(
-    policy: StackedPolicy,
-    x: torch.Tensor,
-    actions: torch.Tensor,
-    old_log_prob: torch.Tensor,
-    advantages: torch.Tensor,
-    returns: torch.Tensor,
-    /,
-    *,
-    config: PPOConfig,
-) -> torch.Tensor:
-    """The loss each policy minimises on a minibatch, ``[K]``, differentiable (autograd).
-
-    ``clipped_policy_loss + value_coef · value_loss − entropy_coef · entropy`` on normalised
-    observations ``x [K, B, obs_dim]``, with the advantages normalised per policy if
-    ``config.normalize_advantages``. :func:`ppo_update` descends exactly this loss, with a
-    hand-written gradient; this autograd version is its reference.
-    """
-    log_prob, entropy, values = policy.evaluate_normalized(x, actions)
-    if config.normalize_advantages:
-        advantages = normalise(advantages)
-    pg = clipped_policy_loss(log_prob, old_log_prob, advantages, clip_coef=config.clip_coef)
-    loss = pg.loss + config.value_coef * value_loss(values, returns)
-    return loss - config.entropy_coef * entropy.mean(-1)
-
-
 _STATS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
 
 
@@ -525,7 +394,12 @@ def ppo_update(
 
     Each epoch every policy shuffles its own S samples (with ``generator``) and splits them
     into ``num_minibatches`` minibatches of ``S // num_minibatches`` (a remainder sits out that
-    epoch). A step descends :func:`ppo_loss` of every policy on its minibatch: one batched
+    epoch). A step descends each policy's loss on its minibatch::
+
+        mean(max(−δ·A, −clip(δ, 1 − ε, 1 + ε)·A)) + value_coef · 0.5 · mean((V − V̂)²)
+        − entropy_coef · entropy,    δ = π(a|s) / π_old(a|s),
+
+    with A normalised per policy and minibatch if ``normalize_advantages``: one batched
     forward and backward for all K (:meth:`~pgmm.nets.StackedPolicy.train_forward`, with the
     loss gradient written out by hand), per-policy gradient-norm clipping to
     ``max_grad_norm``, then one Adam step at ``learning_rate``. Observations are normalised
@@ -577,7 +451,6 @@ def _ppo_update(
     steps = config.update_epochs * config.num_minibatches
     ws = _LossWorkspace(steps, k, size, policy.act_dim, policy.reward_dim)
     adam_step = _AdamStep(optimizer)
-    grads = policy.flat_gradients
     step = 0
     for _ in range(config.update_epochs):
         order = torch.rand(k, s, generator=generator).argsort(dim=1).numpy()
@@ -657,7 +530,7 @@ def _loss_gradients(
     ws: _LossWorkspace,
     step: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    # Gradients of ppo_loss (summed over policies) w.r.t. the action means [K, B, a], the
+    # Gradients of the PPO loss (summed over policies) w.r.t. the action means [K, B, a], the
     # log-stds [K, a] and the values [K, B, m]; keeps the step's statistics' inputs in ws.
     b, a = actions.shape[1], actions.shape[2]
     inv_std = np.exp(-log_std)[:, None, :]

@@ -244,11 +244,12 @@ class RolloutCollector:
         receives the Gaussian samples as they are: clipping them to the action box, or not
         (Humanoid, as PGMORL), is the env's decision.
 
-        Each step computes the same numbers as :meth:`StackedPolicy.act` followed by the
-        normaliser updates of :func:`pgmm.ppo.merge_moments_` and :func:`pgmm.ppo.scale_rewards_`;
-        what does not feed back into the next action (the noise, log-probabilities, reward
-        scaling) is done for the whole rollout at once, and the observation and return moments
-        are merged in one pass.
+        Each step computes the same numbers as :meth:`StackedPolicy.act` followed by
+        :func:`pgmm.normalization.merge_moments_` of the observations and of the discounted
+        returns, each reward divided by ``sqrt(var + 1e-8)`` of its objective's updated return
+        moments and clipped to ±``reward_clip``; what does not feed back into the next action
+        (the noise, log-probabilities, reward scaling) is done for the whole rollout at once,
+        and the observation and return moments are merged in one pass.
         """
         k, e, n = self.num_policies, self.envs_per_policy, self.env.num_envs
         if policy.num_policies != k:
@@ -368,7 +369,7 @@ class RolloutCollector:
         values = batch_major(values_tm)
         next_values = np.empty_like(values)
         next_values[:, :-1] = values[:, 1:]
-        next_values[:, -1] = policy.values_numpy(obs_k)
+        next_values[:, -1] = policy.values(obs_k)
         dones = batch_major(terminated_tm | truncated_tm)[..., None]
         np.copyto(next_values, batch_major(final_values_tm), where=dones)
         return Rollout(
@@ -394,8 +395,9 @@ class RolloutCollector:
 
 class _JointMoments:
     """A policy stack's observation and return moments as one ``[K, d + m]`` set, with one
-    count per column, merged by :meth:`merge` exactly as :func:`pgmm.ppo.merge_moments_`
-    merges each (the same operations, element by element), without its allocations."""
+    count per column, merged by :meth:`merge` exactly as
+    :func:`pgmm.normalization.merge_moments_` merges each (the same operations, element by
+    element), without its allocations."""
 
     def __init__(self, policy: StackedPolicy, k: int, e: int, d: int, m: int) -> None:
         self.d, self.e = d, e
