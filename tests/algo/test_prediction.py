@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.optimize import least_squares
 
 from pgmm.prediction import (
     HyperbolicFit,
@@ -79,7 +80,7 @@ def test_fit_recovers_known_parameters_from_noisy_data(a, b, c, d):
 
 def test_fit_is_exact_on_noiseless_data():
     w = np.linspace(0.0, 1.0, 9)
-    fit = fit_hyperbolic(w, hyperbolic(w, 5.0, 0.4, 3.0, 10.0), loss="linear")
+    fit = fit_hyperbolic(w, hyperbolic(w, 5.0, 0.4, 3.0, 10.0))
     np.testing.assert_allclose([fit.a, fit.b, fit.c, fit.d], [5.0, 0.4, 3.0, 10.0], rtol=1e-6)
     assert fit.cost == pytest.approx(0.0, abs=1e-12)
     assert isinstance(fit, HyperbolicFit)
@@ -98,8 +99,7 @@ def test_fit_is_equivariant_to_the_units_of_the_improvement():
     assert large.cost == pytest.approx(1e6 * small.cost, rel=1e-3)
 
 
-@pytest.mark.parametrize("loss", ["soft_l1", "huber"])
-def test_robust_loss_resists_outliers(loss):
+def test_robust_loss_resists_outliers():
     rng = np.random.default_rng(11)
     truth = (6.0, 0.5, 100.0, 200.0)
     w = rng.uniform(0, 1, 100)
@@ -107,25 +107,21 @@ def test_robust_loss_resists_outliers(loss):
     bad = rng.choice(w.size, 10, replace=False)
     y[bad] -= rng.uniform(500.0, 2000.0, bad.size)  # failed adaptations
     grid = np.linspace(0, 1, 51)
-    robust = np.abs(fit_hyperbolic(w, y, loss=loss)(grid) - hyperbolic(grid, *truth)).max()
-    plain = np.abs(fit_hyperbolic(w, y, loss="linear")(grid) - hyperbolic(grid, *truth)).max()
+    robust = np.abs(fit_hyperbolic(w, y)(grid) - hyperbolic(grid, *truth)).max()
+    # ordinary least squares, even started at the truth, follows the outliers
+    ols = least_squares(lambda p: hyperbolic(w, *p) - y, truth).x
+    plain = np.abs(hyperbolic(grid, *ols) - hyperbolic(grid, *truth)).max()
     assert robust < 0.15 * truth[3]  # within 15 % of the amplitude everywhere
     assert plain > 4 * robust
 
 
-def test_fit_respects_user_bounds_and_monotonicity():
+def test_fit_is_monotone_non_decreasing():
     rng = np.random.default_rng(0)
     w = rng.uniform(0, 1, 50)
     decreasing = 10.0 - 8.0 * w + rng.normal(0, 0.1, 50)
     fit = fit_hyperbolic(w, decreasing)
     assert fit.d >= 0.0  # the model never predicts less improvement for more weight
     assert np.all(np.diff(fit(np.linspace(0, 1, 20))) >= 0)
-    y = hyperbolic(w, 15.0, 0.5, 0.0, 10.0)
-    bounds = ((0.5, 0.0, -1.0, 0.0), (3.0, 1.0, 1.0, 20.0))
-    bounded = fit_hyperbolic(w, y, bounds=bounds)
-    assert 0.5 <= bounded.a <= 3.0
-    assert -1.0 <= bounded.c <= 1.0
-    assert 0.0 <= bounded.d <= 20.0
 
 
 def test_sample_weight_zero_ignores_points():
@@ -134,8 +130,8 @@ def test_sample_weight_zero_ignores_points():
     corrupted = y.copy()
     corrupted[::2] += 50.0
     weight = np.tile([0.0, 1.0], 6)
-    fit = fit_hyperbolic(w, corrupted, sample_weight=weight, loss="linear")
-    reference = fit_hyperbolic(w[1::2], y[1::2], loss="linear")
+    fit = fit_hyperbolic(w, corrupted, sample_weight=weight)
+    reference = fit_hyperbolic(w[1::2], y[1::2])
     assert fit.kind == "hyperbolic"
     np.testing.assert_allclose(fit(w), reference(w), atol=1e-3)
 
@@ -157,7 +153,7 @@ def test_one_distinct_preference_falls_back_to_a_constant():
 def test_two_or_three_preferences_fit_a_fixed_shape(ws):
     w = np.repeat(ws, 3)
     y = 10.0 + 20.0 * w
-    fit = fit_hyperbolic(w, y, loss="linear")
+    fit = fit_hyperbolic(w, y)
     assert fit.kind == "fixed_shape"
     assert fit.b == pytest.approx(0.5 * (min(ws) + max(ws)))
     grid = np.linspace(0, 1, 21)
@@ -179,9 +175,6 @@ def test_constant_improvement_is_fitted_flat():
         (([], []), {}, "w"),
         (([0.1, np.nan], [1.0, 2.0]), {}, "w"),
         (([[0.1]], [1.0]), {}, "w"),
-        (([0.1, 0.2], [1.0, 2.0]), {"loss": "l2"}, "loss"),
-        (([0.1, 0.2], [1.0, 2.0]), {"f_scale": 0.0}, "f_scale"),
-        (([0.1, 0.2], [1.0, 2.0]), {"bounds": ((0, 0, 0), (1, 1, 1))}, "bounds"),
         (([0.1, 0.2], [1.0, 2.0]), {"sample_weight": [1.0, -1.0]}, "sample_weight"),
     ],
 )
@@ -281,9 +274,13 @@ def test_model_predicts_base_plus_improvement(m):
     truth = base + np.stack([hyperbolic(prefs[:, i], *TRUE_PARAMS[i]) for i in range(m)], 1)
     assert predicted.shape == (25, m)
     np.testing.assert_allclose(predicted, truth, atol=2.0)
-    np.testing.assert_array_equal(model(base, prefs), predicted)
     np.testing.assert_allclose(model.predict_improvement(prefs), predicted - base)
     assert [fit.kind for fit in model.fits] == ["hyperbolic"] * m
+
+
+def window_iterations(model, buffer):
+    """The iterations whose tuples the model's fit uses."""
+    return np.unique(buffer.iterations[model.window_mask(buffer)]).tolist()
 
 
 def test_model_window_uses_recent_iterations():
@@ -292,9 +289,9 @@ def test_model_window_uses_recent_iterations():
     buffer = synthetic_buffer(2, iterations=6, per_iteration=20, rng=rng, offset=100.0)
     recent = ImprovementModel(2, window=1).fit(buffer)
     everything = ImprovementModel(2, window=None).fit(buffer)
-    assert recent.fit_iterations == (5,)
-    assert everything.fit_iterations == tuple(range(6))
-    assert ImprovementModel(2).fit(buffer).fit_iterations == (3, 4, 5)  # default window 3
+    assert window_iterations(recent, buffer) == [5]
+    assert window_iterations(everything, buffer) == list(range(6))
+    assert window_iterations(ImprovementModel(2), buffer) == [3, 4, 5]  # default window 3
     prefs = np.array([[0.5, 0.5]])
     latest = 500.0 + np.array([hyperbolic(0.5, *TRUE_PARAMS[0]), hyperbolic(0.5, *TRUE_PARAMS[1])])
     assert np.abs(recent.predict_improvement(prefs) - latest).max() < 5.0
@@ -305,18 +302,11 @@ def test_model_window_reaches_back_for_enough_preferences():
     buffer = TaskBuffer(2)
     for it, w in enumerate([0.1, 0.3, 0.5, 0.7, 0.9]):
         buffer.append([w, 1 - w], [0, 0], [10 * w, 10 * (1 - w)], iteration=it)
-    model = ImprovementModel(2, window=2, min_preferences=4).fit(buffer)
-    assert model.fit_iterations == (1, 2, 3, 4)
-    assert ImprovementModel(2, window=2, min_preferences=0).fit(buffer).fit_iterations == (3, 4)
-
-
-def test_model_fixed_scale_gives_raw_predictions():
-    rng = np.random.default_rng(2)
-    buffer = synthetic_buffer(2, iterations=1, per_iteration=60, rng=rng)
-    auto = ImprovementModel(2).fit(buffer)
-    fixed = ImprovementModel(2, scale=[1e3, 1e-2], f_scale=[5.0, 5.0]).fit(buffer)
-    prefs = np.array([[0.0, 1.0], [0.5, 0.5], [1.0, 0.0]])
-    np.testing.assert_allclose(fixed.predict([0, 0], prefs), auto.predict([0, 0], prefs), atol=1.0)
+    # one preference per iteration: the window of 2 reaches back to four distinct preferences
+    assert window_iterations(ImprovementModel(2, window=2), buffer) == [1, 2, 3, 4]
+    # four distinct ones in the last iteration: no need to reach back
+    buffer.extend([[0.2, 0.8], [0.4, 0.6], [0.6, 0.4]], [0, 0], [[1, 1]] * 3, iteration=4)
+    assert window_iterations(ImprovementModel(2, window=1), buffer) == [4]
 
 
 def test_model_degenerate_buffer_still_predicts():
@@ -329,7 +319,6 @@ def test_model_degenerate_buffer_still_predicts():
 
 def test_model_rejects_misuse():
     model = ImprovementModel(2)
-    assert not model.is_fitted
     with pytest.raises(RuntimeError, match="fit"):
         model.predict([0, 0], [[0.5, 0.5]])
     with pytest.raises(ValueError, match="empty"):
@@ -338,8 +327,6 @@ def test_model_rejects_misuse():
         model.fit(TaskBuffer(3))
     with pytest.raises(ValueError, match="window"):
         ImprovementModel(2, window=0)
-    with pytest.raises(ValueError, match="scale"):
-        ImprovementModel(2, scale=[1.0, -1.0])
     buffer = TaskBuffer(2)
     buffer.append([0.5, 0.5], [1.0, 1.0], [3.0, 2.0], iteration=0)
     model.fit(buffer)

@@ -11,17 +11,6 @@ from pgmm.prediction import ImprovementModel, TaskBuffer, hyperbolic
 from pgmm.selection import candidate_preferences, hybrid_metric, select_tasks
 
 
-def fixed(predicted):
-    """A predictor returning precomputed predictions for the candidates."""
-    predicted = np.asarray(predicted, dtype=float)
-
-    def predict(base, prefs):
-        assert prefs.shape == predicted.shape
-        return predicted
-
-    return predict
-
-
 def objective(archive, predicted, picks, *, ref, eta, scale):
     points = np.concatenate([archive, predicted[list(picks)]])
     return hybrid_metric(points, ref_point=ref, eta=eta, scale=scale)
@@ -36,14 +25,15 @@ def brute_force_select(archive, predicted, n, *, ref, eta, scale):
     return objective(archive, predicted, best, ref=ref, eta=eta, scale=scale), best
 
 
-def naive_greedy(archive, predicted, n, *, ref, eta, scale, distinct=True):
-    """Algorithm 4 recomputed from scratch: O of P ∪ picks for every candidate in every round."""
+def naive_greedy(archive, predicted, n, *, ref, eta, scale):
+    """Algorithm 4 recomputed from scratch: O of P ∪ picks for every candidate in every round,
+    each candidate picked at most once."""
     picks = []
     for _ in range(n):
         values = np.array(
             [
                 -np.inf
-                if distinct and c in picks
+                if c in picks
                 else objective(archive, predicted, [*picks, c], ref=ref, eta=eta, scale=scale)
                 for c in range(len(predicted))
             ]
@@ -130,16 +120,14 @@ def test_hybrid_metric_scale_is_a_change_of_units():
     assert hybrid_metric(points, ref_point=ref, eta=0.3, scale=scale) == pytest.approx(expected)
 
 
-def test_hybrid_metric_within_ref():
+def test_hybrid_metric_leaves_out_points_outside_the_reference_box():
     inside = [[1.0, 3.0], [3.0, 1.0]]
     outside = [*inside, [-1.0, 6.0]]  # non-dominated, but outside the reference box
     assert hybrid_metric(outside, ref_point=[0, 0], eta=1.0) == pytest.approx(
         hybrid_metric(inside, ref_point=[0, 0], eta=1.0)
     )
-    # Counted in S (sorted gaps: 2² + 2² in x, 2² + 3² in y, over 2) when asked to.
-    assert hybrid_metric(outside, ref_point=[0, 0], eta=1.0, within_ref=False) == pytest.approx(
-        (1 * 3 + 2 * 1) - (8 + 13) / 2
-    )
+    # H = 1·3 + 2·1 and S = 2² + 2² (x and y gaps): the outside point counts in neither
+    assert hybrid_metric(outside, ref_point=[0, 0], eta=1.0) == pytest.approx(5.0 - 8.0)
 
 
 @pytest.mark.parametrize(
@@ -168,9 +156,7 @@ def test_single_pick_equals_brute_force(m, eta):
     for seed in range(4):
         archive, predicted = instance(seed, m)
         candidates = uniform_candidates(len(predicted), m)
-        result = select_tasks(
-            archive, np.zeros(m), fixed(predicted), 1, candidates=candidates, eta=eta
-        )
+        result = select_tasks(archive, candidates, predicted, 1, eta=eta)
         best, (pick,) = brute_force_select(
             archive, predicted, 1, ref=np.zeros(m), eta=eta, scale=result.scale
         )
@@ -182,23 +168,12 @@ def test_single_pick_equals_brute_force(m, eta):
 
 @pytest.mark.parametrize("m", [2, 3])
 @pytest.mark.parametrize("eta", [0.0, 0.5, 1.0])
-@pytest.mark.parametrize("distinct", [True, False])
-def test_greedy_equals_the_exact_greedy_recomputation(m, eta, distinct):
+def test_greedy_equals_the_exact_greedy_recomputation(m, eta):
     for seed in range(3):
         archive, predicted = instance(10 + seed, m, units=[100.0, 1.0, 10.0][:m])
         candidates = uniform_candidates(len(predicted), m)
-        result = select_tasks(
-            archive,
-            np.zeros(m),
-            fixed(predicted),
-            4,
-            candidates=candidates,
-            eta=eta,
-            distinct=distinct,
-        )
-        picks = naive_greedy(
-            archive, predicted, 4, ref=np.zeros(m), eta=eta, scale=result.scale, distinct=distinct
-        )
+        result = select_tasks(archive, candidates, predicted, 4, eta=eta)
+        picks = naive_greedy(archive, predicted, 4, ref=np.zeros(m), eta=eta, scale=result.scale)
         assert result.indices.tolist() == picks
         expected = [
             objective(
@@ -216,9 +191,7 @@ def test_greedy_hypervolume_gain_is_within_the_submodular_bound(m):
     ref = np.zeros(m)
     for seed in range(5):
         archive, predicted = instance(20 + seed, m, archive_size=4, num_candidates=9)
-        result = select_tasks(
-            archive, ref, fixed(predicted), 3, candidates=uniform_candidates(9, m), eta=0.0
-        )
+        result = select_tasks(archive, uniform_candidates(9, m), predicted, 3, eta=0.0)
         base = hybrid_metric(archive, ref_point=ref, eta=0.0, scale=result.scale)
         best, _ = brute_force_select(archive, predicted, 3, ref=ref, eta=0.0, scale=result.scale)
         assert result.scores[-1] <= best + 1e-12
@@ -231,9 +204,7 @@ def test_greedy_never_beats_brute_force_with_sparsity(eta):
     # With η > 0, O is neither monotone nor submodular: no ratio holds, only the optimum bound.
     for seed in range(4):
         archive, predicted = instance(30 + seed, 2, archive_size=4, num_candidates=8)
-        result = select_tasks(
-            archive, [0, 0], fixed(predicted), 3, candidates=uniform_candidates(8, 2), eta=eta
-        )
+        result = select_tasks(archive, uniform_candidates(8, 2), predicted, 3, eta=eta)
         best, _ = brute_force_select(
             archive, predicted, 3, ref=np.zeros(2), eta=eta, scale=result.scale
         )
@@ -244,9 +215,7 @@ def test_greedy_is_not_optimal_in_general():
     # One big square first; two flat boxes together cover more than the square plus one.
     predicted = np.array([[2.0, 2.0], [3.0, 1.2], [1.2, 3.0]])
     candidates = np.array([[0.5, 0.5], [0.8, 0.2], [0.2, 0.8]])
-    result = select_tasks(
-        np.empty((0, 2)), [0, 0], fixed(predicted), 2, candidates=candidates, eta=0.0, scale=None
-    )
+    result = select_tasks(np.empty((0, 2)), candidates, predicted, 2, eta=0.0, scale=None)
     assert result.indices.tolist() == [0, 1]
     np.testing.assert_allclose(result.scores, [4.0, 4.0 + 1.0 * 1.2])
     best, picks = brute_force_select(
@@ -257,44 +226,34 @@ def test_greedy_is_not_optimal_in_general():
     assert best > result.scores[-1]
 
 
-def test_ties_go_to_the_first_candidate_and_repeats_are_optional():
+def test_ties_go_to_the_first_candidate_and_no_candidate_is_picked_twice():
     archive = np.array([[10.0, 10.0]])
     dominated = np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]])
     candidates = np.array([[0.2, 0.8], [0.5, 0.5], [0.8, 0.2]])
-    result = select_tasks(archive, [0, 0], fixed(dominated), 3, candidates=candidates, eta=0.5)
+    result = select_tasks(archive, candidates, dominated, 3, eta=0.5)
     assert result.indices.tolist() == [0, 1, 2]  # nothing improves: all tie
     np.testing.assert_allclose(result.scores, 1.0)  # 10·10 in units of the archive's best
-    # Only candidate 1 improves: with repeats allowed it may win again, as Algorithm 4 allows.
+    # Only candidate 1 improves; once picked, the first of the rest (all tie) comes next.
     one_good = np.array([[1.0, 1.0], [11.0, 11.0], [2.0, 2.0]])
-    kwargs = {"candidates": candidates, "eta": 0.0, "scale": None}
-    assert select_tasks(archive, [0, 0], fixed(one_good), 2, **kwargs).indices.tolist() == [1, 0]
-    repeated = select_tasks(
-        archive, [0, 0], fixed(np.roll(one_good, -1, axis=0)), 2, distinct=False, **kwargs
-    )
-    assert repeated.indices.tolist() == [0, 0]
-    np.testing.assert_allclose(repeated.scores, [121.0, 121.0])
+    result = select_tasks(archive, candidates, one_good, 2, eta=0.0, scale=None)
+    assert result.indices.tolist() == [1, 0]
+    np.testing.assert_allclose(result.scores, [121.0, 121.0])
 
 
 def test_auto_scale_makes_the_selection_unit_free():
     archive, predicted = instance(40, 2, archive_size=5, num_candidates=10)
     candidates = uniform_candidates(10, 2)
     units = np.array([1000.0, 0.01])
-    plain = select_tasks(archive, [0, 0], fixed(predicted), 4, candidates=candidates, eta=1.0)
-    rescaled = select_tasks(
-        archive * units, [0, 0], fixed(predicted * units), 4, candidates=candidates, eta=1.0
-    )
+    plain = select_tasks(archive, candidates, predicted, 4, eta=1.0)
+    rescaled = select_tasks(archive * units, candidates, predicted * units, 4, eta=1.0)
     assert plain.indices.tolist() == rescaled.indices.tolist()
     np.testing.assert_allclose(plain.scores, rescaled.scores)
     np.testing.assert_allclose(rescaled.scale, plain.scale * units)
     expected = np.concatenate([archive, predicted]).max(axis=0)
     np.testing.assert_allclose(plain.scale, expected)
-    explicit = select_tasks(
-        archive, [0, 0], fixed(predicted), 4, candidates=candidates, eta=1.0, scale=expected
-    )
+    explicit = select_tasks(archive, candidates, predicted, 4, eta=1.0, scale=expected)
     assert explicit.indices.tolist() == plain.indices.tolist()
-    raw = select_tasks(
-        archive, [0, 0], fixed(predicted), 4, candidates=candidates, eta=1.0, scale=None
-    )
+    raw = select_tasks(archive, candidates, predicted, 4, eta=1.0, scale=None)
     np.testing.assert_array_equal(raw.scale, [1.0, 1.0])
 
 
@@ -310,7 +269,8 @@ def test_selection_with_a_fitted_improvement_model():
     base = np.array([120.0, 120.0])
     archive = np.array([[190.0, 80.0], [80.0, 190.0]])
     candidates = candidate_preferences(2, 10, rng=0)
-    result = select_tasks(archive, base, model, 3, candidates=candidates, ref_point=[0, 0], eta=0.5)
+    predicted = model.predict(base, candidates)
+    result = select_tasks(archive, candidates, predicted, 3, ref_point=[0, 0], eta=0.5)
     np.testing.assert_allclose(result.predicted, model.predict(base, result.preferences))
     assert len(set(result.indices.tolist())) == 3
     # The middle of the front is the gap: the first pick is a balanced preference.
@@ -320,25 +280,22 @@ def test_selection_with_a_fitted_improvement_model():
 def test_select_tasks_edge_cases_and_errors():
     predicted = np.array([[1.0, 2.0], [2.0, 1.0]])
     candidates = np.array([[0.3, 0.7], [0.7, 0.3]])
-    kwargs = {"candidates": candidates, "eta": 0.5}
-    empty = select_tasks([], [0, 0], fixed(predicted), 0, **kwargs)
+    empty = select_tasks([], candidates, predicted, 0, eta=0.5)
     assert empty.preferences.shape == (0, 2)
     assert empty.scores.shape == (0,)
-    result = select_tasks(np.empty((0, 2)), [0, 0], fixed(predicted), 2, **kwargs)
+    result = select_tasks(np.empty((0, 2)), candidates, predicted, 2, eta=0.5)
     assert sorted(result.indices.tolist()) == [0, 1]
-    with pytest.raises(ValueError, match="n"):
-        select_tasks([], [0, 0], fixed(predicted), 3, **kwargs)
-    with pytest.raises(ValueError, match="model"):
-        select_tasks([], [0, 0], lambda base, prefs: predicted[:1], 1, **kwargs)
-    with pytest.raises(ValueError, match="model"):
-        select_tasks([], [0, 0], lambda base, prefs: predicted * np.nan, 1, **kwargs)
-    with pytest.raises(ValueError, match="model"):
-        select_tasks([], [0, 0], "not a model", 1, **kwargs)
+    with pytest.raises(ValueError, match="n: expected at most 2"):
+        select_tasks([], candidates, predicted, 3, eta=0.5)
+    with pytest.raises(ValueError, match=r"predicted: expected shape \(2, 2\), got \(1, 2\)"):
+        select_tasks([], candidates, predicted[:1], 1, eta=0.5)
+    with pytest.raises(ValueError, match="predicted: expected finite values"):
+        select_tasks([], candidates, predicted * np.nan, 1, eta=0.5)
     with pytest.raises(ValueError, match="candidates"):
-        select_tasks([], [0, 0], fixed(predicted), 1, candidates=[[0.5, 0.6]], eta=0.5)
-    with pytest.raises(ValueError, match="archive_objectives"):
-        select_tasks([[1.0, 2.0, 3.0]], [0, 0], fixed(predicted), 1, **kwargs)
+        select_tasks([], [[0.5, 0.6], [0.5, 0.5]], predicted, 1, eta=0.5)
+    with pytest.raises(ValueError, match="archive"):
+        select_tasks([[1.0, 2.0, 3.0]], candidates, predicted, 1, eta=0.5)
     with pytest.raises(ValueError, match="eta"):
-        select_tasks([], [0, 0], fixed(predicted), 1, candidates=candidates, eta=-0.1)
+        select_tasks([], candidates, predicted, 1, eta=-0.1)
     with pytest.raises(ValueError, match="ref_point"):
-        select_tasks([], [0, 0], fixed(predicted), 1, ref_point=[0.0], **kwargs)
+        select_tasks([], candidates, predicted, 1, ref_point=[0.0], eta=0.5)

@@ -10,15 +10,13 @@ fitted per objective on the RL data buffer R of tuples ``(ω, F(π_θ), F(π_θi
 ``scipy.optimize.least_squares`` (bounded, robust loss), with ``x = ω_i`` and
 ``y = F_i(π_θi) − F_i(π_θ)``.
 
-Choices where the paper is silent (each is a keyword option):
+Choices where the paper is silent:
 
 * **Scaling.** Improvements are measured in raw return units (hundreds to thousands). Before the
   fit they are centred on their median and divided by a spread ``s`` (the interquartile range,
   robust to outliers, falling back to the full range, then to 1), so that the bounds, the
   initial guesses and the robust-loss threshold are dimensionless. The fitted ``c`` and ``d`` are
   converted back, so every parameter and prediction is in raw units.
-  ``fit_hyperbolic(y_scale=...)`` and ``ImprovementModel(scale=...)`` replace the data-driven
-  ``s`` by a fixed scale.
 * **Bounds** (as in PGMORL's reference code, but relative to the data): ``a ∈ [0.1, 20]``
   (increasing, from nearly linear to a step of width ~0.2 on the simplex); ``b`` within one unit
   of the observed ``ω`` range; ``d ∈ [0, max(range(y), s)]`` (monotone non-decreasing, so more
@@ -38,15 +36,14 @@ Choices where the paper is silent (each is a keyword option):
   improvement (``d = 0``). The kind of model used is reported in :attr:`HyperbolicFit.kind`.
 * **Recency.** The meta-policy changes every iteration, so old tuples describe an older policy:
   :class:`ImprovementModel` fits only the tuples of the most recent ``window`` iterations
-  (default 3), reaching further back only until the data cover ``min_preferences`` distinct
-  preferences.
+  (default 3), reaching further back only until the data cover four distinct preferences (as
+  many as the model has parameters).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,7 +51,6 @@ from scipy.optimize import least_squares
 
 from pgmm._validation import (
     check_non_negative_int,
-    check_positive,
     check_reward_dim,
     finite_matrix,
     finite_vector,
@@ -69,12 +65,11 @@ __all__ = [
     "hyperbolic",
 ]
 
-Loss = Literal["linear", "soft_l1", "huber", "cauchy", "arctan"]
-_LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
 _A_BOUNDS = (0.1, 20.0)
 _A_START = 5.0
 _DISTINCT_TOL = 1e-6
-_RELATIVE_F_SCALE = 0.1
+_RELATIVE_F_SCALE = 0.1  # soft_l1's f_scale, in units of the data spread
+_MIN_PREFERENCES = 4  # distinct preferences the window reaches back for: one per parameter
 
 
 def hyperbolic(w: ArrayLike, a: float, b: float, c: float, d: float) -> NDArray[np.float64]:
@@ -145,13 +140,12 @@ def fit_hyperbolic(
     delta: ArrayLike,
     /,
     *,
-    bounds: tuple[Sequence[float], Sequence[float]] | None = None,
-    loss: Loss = "soft_l1",
-    f_scale: float | None = None,
-    y_scale: float | None = None,
     sample_weight: ArrayLike | None = None,
 ) -> HyperbolicFit:
     """Fit ``Δ(w) = d·tanh(a(w − b)/2) + c`` to observed improvements with a robust loss.
+
+    The bounds, the scaling, the ``soft_l1`` loss and its threshold are those of the module
+    docstring.
 
     Parameters
     ----------
@@ -159,18 +153,6 @@ def fit_hyperbolic(
         Preference weight of the objective for each observation (``ω_i``).
     delta : array_like, shape (N,)
         Observed improvement of the objective (``F_i(π') − F_i(π)``), raw units.
-    bounds : pair of sequences of 4 floats, optional
-        ``((a_lo, b_lo, c_lo, d_lo), (a_hi, b_hi, c_hi, d_hi))`` in raw units, replacing the
-        data-driven bounds described in the module docstring. Used by the four-parameter fit;
-        the fallbacks fix ``a`` and ``b`` but respect the ``c`` and ``d`` bounds.
-    loss : {"soft_l1", "huber", "cauchy", "arctan", "linear"}, default "soft_l1"
-        Robust loss of ``scipy.optimize.least_squares``; ``"linear"`` is ordinary least squares.
-    f_scale : float, optional
-        Residual size (raw units) beyond which the robust loss stops being quadratic. Default:
-        ``0.1 · s`` where ``s`` is the data spread (``y_scale``).
-    y_scale : float, optional
-        Spread ``s`` the improvements are divided by during the fit. Default: the interquartile
-        range of ``delta`` (then its range, then 1 if all values are equal).
     sample_weight : array_like, shape (N,), optional
         Non-negative weight of each observation (multiplies its squared residual).
 
@@ -183,8 +165,8 @@ def fit_hyperbolic(
     Raises
     ------
     ValueError
-        If ``w`` and ``delta`` are not finite 1-D arrays of the same non-zero length, or an option
-        is out of range.
+        If ``w`` and ``delta`` are not finite 1-D arrays of the same non-zero length, or the
+        weights are not valid.
 
     Examples
     --------
@@ -203,8 +185,6 @@ def fit_hyperbolic(
         raise ValueError(f"delta: expected shape {x.shape} like w, got {y.shape}")
     if x.size == 0:
         raise ValueError("w: expected at least one observation, got 0")
-    if loss not in _LOSSES:
-        raise ValueError(f"loss: expected one of {_LOSSES}, got {loss!r}")
     if sample_weight is None:
         sqrt_weight = np.ones_like(x)
     else:
@@ -217,10 +197,9 @@ def fit_hyperbolic(
         sqrt_weight = np.sqrt(weight)
 
     centre = float(np.median(y))
-    spread = _spread(y) if y_scale is None else check_positive(y_scale, "y_scale")
+    spread = _spread(y)
     yn = (y - centre) / spread
-    fn_scale = _RELATIVE_F_SCALE if f_scale is None else check_positive(f_scale, "f_scale") / spread
-    lower, upper = _normalised_bounds(x, yn, bounds, centre, spread)
+    lower, upper = _normalised_bounds(x, yn)
 
     distinct = np.unique(np.round(x / _DISTINCT_TOL)).size
     if distinct >= 4:
@@ -239,9 +218,7 @@ def fit_hyperbolic(
             d_start = 0.0
         start = np.array([a_fixed, b_fixed, float(np.median(yn)), d_start])
 
-    (a, b, cn, dn), cost, success = _least_squares(
-        x, yn, sqrt_weight, start, free, lower, upper, loss, fn_scale
-    )
+    (a, b, cn, dn), cost, success = _least_squares(x, yn, sqrt_weight, start, free, lower, upper)
     return HyperbolicFit(
         a=float(a),
         b=float(b),
@@ -262,8 +239,6 @@ def _least_squares(
     free: tuple[bool, ...],
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
-    loss: str,
-    f_scale: float,
 ) -> tuple[NDArray[np.float64], float, bool]:
     """Minimise the robust cost over the free parameters (normalised units)."""
     mask = np.array(free)
@@ -291,8 +266,8 @@ def _least_squares(
         p0,
         jac=jacobian,
         bounds=(lower[mask], upper[mask]),
-        loss=loss,
-        f_scale=f_scale,
+        loss="soft_l1",
+        f_scale=_RELATIVE_F_SCALE,
         x_scale="jac",
     )
     return full(result.x), float(result.cost), bool(result.success)
@@ -306,30 +281,11 @@ def _spread(y: NDArray[np.float64]) -> float:
 
 
 def _normalised_bounds(
-    x: NDArray[np.float64],
-    yn: NDArray[np.float64],
-    bounds: tuple[Sequence[float], Sequence[float]] | None,
-    centre: float,
-    spread: float,
+    x: NDArray[np.float64], yn: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    if bounds is None:
-        d_max = max(float(np.ptp(yn)), 1.0)
-        lower = np.array([_A_BOUNDS[0], x.min() - 1.0, yn.min() - d_max, 0.0])
-        upper = np.array([_A_BOUNDS[1], x.max() + 1.0, yn.max() + d_max, d_max])
-        return lower, upper
-    try:
-        lower, upper = (np.asarray(bound, dtype=np.float64) for bound in bounds)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"bounds: expected a pair of 4-sequences of floats ({error})") from None
-    if lower.shape != (4,) or upper.shape != (4,) or not (lower < upper).all():
-        raise ValueError(
-            "bounds: expected ((a_lo, b_lo, c_lo, d_lo), (a_hi, b_hi, c_hi, d_hi)) with every "
-            f"lower bound below its upper bound, got {bounds!r}"
-        )
-    # c and d are converted to the normalised units of the fit.
-    lower, upper = lower.copy(), upper.copy()
-    lower[2], upper[2] = (lower[2] - centre) / spread, (upper[2] - centre) / spread
-    lower[3], upper[3] = lower[3] / spread, upper[3] / spread
+    d_max = max(float(np.ptp(yn)), 1.0)
+    lower = np.array([_A_BOUNDS[0], x.min() - 1.0, yn.min() - d_max, 0.0])
+    upper = np.array([_A_BOUNDS[1], x.max() + 1.0, yn.max() + d_max, d_max])
     return lower, upper
 
 
@@ -510,17 +466,8 @@ class ImprovementModel:
     window : int or None, default 3
         Fit only the tuples of the ``window`` most recent iterations present in the buffer
         (``None``: all tuples). The window reaches further back, one iteration at a time, while
-        the selected tuples cover fewer than ``min_preferences`` distinct preferences.
-    min_preferences : int, default 4
-        Distinct preferences wanted in the window (four identify the four parameters).
-    loss : {"soft_l1", "huber", "cauchy", "arctan", "linear"}, default "soft_l1"
-        Robust loss passed to :func:`fit_hyperbolic`.
-    f_scale : float or array_like of shape (m,), optional
-        Robust-loss threshold in raw units, per objective. Default: a tenth of the spread.
-    scale : array_like of shape (m,), optional
-        Fixed per-objective scale the improvements are divided by during the fit (e.g. a
-        running std of the returns), instead of each fit's own data spread. Predictions are
-        always in raw units.
+        the selected tuples cover fewer than four distinct preferences (which identify the four
+        parameters).
 
     Examples
     --------
@@ -542,10 +489,6 @@ class ImprovementModel:
         reward_dim: int | None = None,
         *,
         window: int | None = 3,
-        min_preferences: int = 4,
-        loss: Loss = "soft_l1",
-        f_scale: float | ArrayLike | None = None,
-        scale: ArrayLike | None = None,
     ) -> None:
         self._m = None if reward_dim is None else check_reward_dim(reward_dim)
         if window is not None:
@@ -553,15 +496,7 @@ class ImprovementModel:
             if window == 0:
                 raise ValueError("window: expected a positive number of iterations or None, got 0")
         self.window = window
-        self.min_preferences = check_non_negative_int(min_preferences, "min_preferences")
-        if loss not in _LOSSES:
-            raise ValueError(f"loss: expected one of {_LOSSES}, got {loss!r}")
-        self.loss = loss
-        for value, name in ((f_scale, "f_scale"), (scale, "scale")):  # fail early
-            _per_objective(value, name, self._m or max(np.size(value), 1))
-        self._f_scale, self._scale = f_scale, scale
         self._fits: tuple[HyperbolicFit, ...] | None = None
-        self._iterations: tuple[int, ...] = ()
 
     @property
     def reward_dim(self) -> int | None:
@@ -569,21 +504,11 @@ class ImprovementModel:
         return self._m
 
     @property
-    def is_fitted(self) -> bool:
-        """Whether :meth:`fit` has been called."""
-        return self._fits is not None
-
-    @property
     def fits(self) -> tuple[HyperbolicFit, ...]:
         """The fitted model of each objective (raises RuntimeError before :meth:`fit`)."""
         if self._fits is None:
             raise RuntimeError("ImprovementModel: call fit(buffer) before using the model")
         return self._fits
-
-    @property
-    def fit_iterations(self) -> tuple[int, ...]:
-        """The iterations whose tuples the last :meth:`fit` used, oldest first."""
-        return self._iterations
 
     def window_mask(self, buffer: TaskBuffer) -> NDArray[np.bool_]:
         """Which tuples of ``buffer`` the fit uses (see the ``window`` parameter)."""
@@ -595,7 +520,7 @@ class ImprovementModel:
         while True:
             mask = iterations >= recent[count - 1]
             distinct = np.unique(np.round(buffer.preferences[mask] / _DISTINCT_TOL), axis=0)
-            if count == recent.size or distinct.shape[0] >= self.min_preferences:
+            if count == recent.size or distinct.shape[0] >= _MIN_PREFERENCES:
                 return mask
             count += 1
 
@@ -611,19 +536,11 @@ class ImprovementModel:
             raise ValueError(f"buffer: expected reward_dim {self._m}, got a buffer with {m}")
         if len(buffer) == 0:
             raise ValueError("buffer: expected at least one tuple, got an empty buffer")
-        f_scales = _per_objective(self._f_scale, "f_scale", m)
-        scales = _per_objective(self._scale, "scale", m)
         mask = self.window_mask(buffer)
         prefs = buffer.preferences[mask]
         gains = buffer.improvements[mask]
-        self._fits = tuple(
-            fit_hyperbolic(
-                prefs[:, i], gains[:, i], loss=self.loss, f_scale=f_scales[i], y_scale=scales[i]
-            )
-            for i in range(m)
-        )
+        self._fits = tuple(fit_hyperbolic(prefs[:, i], gains[:, i]) for i in range(m))
         self._m = m
-        self._iterations = tuple(int(i) for i in np.unique(buffer.iterations[mask]))
         return self
 
     def predict_improvement(self, preferences: ArrayLike) -> NDArray[np.float64]:
@@ -645,25 +562,8 @@ class ImprovementModel:
         base = finite_vector(base_objectives, "base_objectives", len(self.fits))
         return base + self.predict_improvement(preferences)
 
-    __call__ = predict
-
-
-Predictor = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
-"""``predictor(base_objectives [m], preferences [K, m]) -> predicted objectives [K, m]``."""
-
 
 # --- validation helpers of this module --------------------------------------------------------
-
-
-def _per_objective(value: Any, name: str, m: int) -> tuple[float | None, ...]:
-    """Broadcast None, a positive scalar or ``m`` positive values to a tuple of length ``m``."""
-    if value is None:
-        return (None,) * m
-    try:
-        array = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,))
-    except ValueError:
-        raise ValueError(f"{name}: expected a scalar or {m} values, got {value!r}") from None
-    return tuple(check_positive(v, name) for v in array)
 
 
 def _iterations(value: Any, rows: int) -> NDArray[np.int64]:

@@ -7,9 +7,11 @@ random) to maximise the hybrid metric of a virtual archive ``P̂``::
 
 where ``Φ`` keeps the non-dominated vectors, ``H`` is the hypervolume and ``S`` the sparsity
 (paper Def. 2). Starting from ``P̂ = P``, each round picks the candidate whose predicted objective
-vector gives the largest ``O(P̂ ∪ {prediction})`` and inserts that prediction into ``P̂``.
+vector gives the largest ``O(P̂ ∪ {prediction})`` and inserts that prediction into ``P̂``. The
+predictions come from the caller (PG-Meta-MORL's :class:`~pgmm.prediction.ImprovementModel`,
+PGMORL's neighbourhood fits), so the selection is the same greedy search for both.
 
-Choices where the paper is silent (each is a keyword option):
+Choices where the paper is silent:
 
 * **Units of H and S** (``scale``). ``H`` has units of return^m and ``S`` of return², so a fixed
   ``η ∈ [0, 1]`` weighs them arbitrarily in raw units, where ``H`` (~1e6–1e10 on the paper's
@@ -22,19 +24,18 @@ Choices where the paper is silent (each is a keyword option):
   ``η ∈ [0, 1]`` a real trade-off. ``scale=None`` reproduces raw units; an array fixes the scale.
   The scale is computed once per call, so every candidate and round is compared in the same
   units.
-* **Points outside the reference box** (``within_ref``). They add no hypervolume, but would
-  change ``S``; as in PGMORL (which drops objective vectors with a negative entry, its reference
-  point being the origin) they are left out of ``Q``.
-* **Repeats** (``distinct``). Algorithm 4 lets one candidate win several rounds; its second pick
-  can never improve ``O`` (the prediction is already in ``P̂``). By default each candidate is
-  picked at most once, as in PGMORL's reference code.
+* **Points outside the reference box.** They add no hypervolume, but would change ``S``; as in
+  PGMORL (which drops objective vectors with a negative entry, its reference point being the
+  origin) they are left out of ``Q``.
+* **Repeats.** Algorithm 4 lets one candidate win several rounds; its second pick can never
+  improve ``O`` (the prediction is already in ``P̂``). Each candidate is picked at most once, as
+  in PGMORL's reference code.
 * **Ties** go to the candidate listed first (Algorithm 4's strict ``>``), so the result is
   deterministic; when no candidate improves ``O`` all tie and the first available one is picked.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -49,11 +50,8 @@ from pgmm._validation import (
     finite_vector,
     preference_matrix,
 )
-from pgmm.prediction import ImprovementModel
 
 __all__ = ["SelectionResult", "candidate_preferences", "hybrid_metric", "select_tasks"]
-
-Predictor = ImprovementModel | Callable[[NDArray[np.float64], NDArray[np.float64]], ArrayLike]
 
 
 @dataclass(frozen=True)
@@ -130,14 +128,14 @@ def hybrid_metric(
     ref_point: ArrayLike,
     eta: float,
     scale: ArrayLike | None = None,
-    within_ref: bool = True,
 ) -> float:
     """Hybrid metric ``H(Φ(points)) − η · S(Φ(points))`` of Eq. 3.
 
     Parameters
     ----------
     points : array_like, shape (n, m)
-        Objective vectors (maximised); dominated ones and duplicates are filtered out (``Φ``).
+        Objective vectors (maximised); dominated ones and duplicates are filtered out (``Φ``),
+        and so are those not weakly dominating ``ref_point`` (they add no hypervolume).
     ref_point : array_like, shape (m,)
         Reference point of the hypervolume.
     eta : float
@@ -146,8 +144,6 @@ def hybrid_metric(
         Positive per-objective scale: the metric is computed on ``(points − ref_point) / scale``
         (reference point at the origin), making ``H`` and ``S`` dimensionless. Default: raw
         units.
-    within_ref : bool, default True
-        Leave out points not weakly dominating ``ref_point`` (they add no hypervolume).
 
     Returns
     -------
@@ -171,41 +167,33 @@ def hybrid_metric(
     factor = _scale(scale, m)
     eta = _non_negative_float(eta, "eta")
     z = (z - ref) / factor
-    if within_ref:
-        z = z[(z >= 0).all(axis=1)]
-    return _metric(_pareto(z), eta)
+    return _metric(_pareto(z[(z >= 0).all(axis=1)]), eta)
 
 
 def select_tasks(
-    archive_objectives: ArrayLike,
-    base_objectives: ArrayLike,
-    model: Predictor,
+    archive: ArrayLike,
+    candidates: ArrayLike,
+    predicted: ArrayLike,
     n: int,
     /,
     *,
-    candidates: ArrayLike,
     ref_point: ArrayLike | None = None,
     eta: float,
     scale: ArrayLike | Literal["auto"] | None = "auto",
-    distinct: bool = True,
-    within_ref: bool = True,
 ) -> SelectionResult:
     """Greedy task selection (Algorithm 4): ``n`` preferences that best improve ``O(P̂)``.
 
     Parameters
     ----------
-    archive_objectives : array_like, shape (P, m)
-        Objective vectors of the Pareto archive ``P`` (``P`` may be 0).
-    base_objectives : array_like, shape (m,)
-        ``F(π_θ)`` of the current meta-policy.
-    model : ImprovementModel or callable
-        Predictor called once as ``model(base_objectives, candidates)``, returning the predicted
-        objective vectors ``F(π_θ) + Δ(ω)`` of all candidates, shape ``(C, m)`` (a fitted
-        :class:`~pgmm.prediction.ImprovementModel` is such a callable).
-    n : int
-        Number of preferences to select.
+    archive : array_like, shape (P, m)
+        Objective vectors ``F(P)`` of the Pareto archive (``P`` may be 0).
     candidates : array_like, shape (C, m)
         Candidate preferences, e.g. from :func:`candidate_preferences`.
+    predicted : array_like, shape (C, m)
+        Predicted objective vector of each candidate's task, raw units (for PG-Meta-MORL
+        ``F(π_θ) + Δ(ω)``, :meth:`pgmm.prediction.ImprovementModel.predict`).
+    n : int
+        Number of preferences to select, at most ``C`` (each candidate is picked at most once).
     ref_point : array_like, shape (m,), optional
         Hypervolume reference point; default the origin.
     eta : float
@@ -213,10 +201,6 @@ def select_tasks(
     scale : "auto", array_like of shape (m,), or None, default "auto"
         Units of the metric: ``"auto"`` divides by ``max F − ref`` over archive and predictions
         (see the module docstring), an array fixes the scale, ``None`` is raw units.
-    distinct : bool, default True
-        Pick each candidate at most once (then ``n`` must not exceed ``C``).
-    within_ref : bool, default True
-        Leave vectors outside the reference box out of ``Q`` (see :func:`hybrid_metric`).
 
     Returns
     -------
@@ -228,47 +212,42 @@ def select_tasks(
     --------
     >>> import numpy as np
     >>> from pgmm.selection import select_tasks
-    >>> def predict(base, prefs):  # a toy model: the front x + y = 4 ...
-    ...     return base + 2.0 * prefs
-    >>> archive = [[4.0, 0.5], [0.5, 4.0]]  # ... but the middle is missing
-    >>> candidates = [[1.0, 0.0], [0.75, 0.25], [0.5, 0.5], [0.25, 0.75], [0.0, 1.0]]
-    >>> result = select_tasks(archive, [1.0, 1.0], predict, 2, candidates=candidates, eta=0.0)
+    >>> archive = [[4.0, 0.5], [0.5, 4.0]]  # two ends of a front, its middle missing
+    >>> candidates = np.array([[1.0, 0.0], [0.75, 0.25], [0.5, 0.5], [0.25, 0.75], [0.0, 1.0]])
+    >>> predicted = 1.0 + 2.0 * candidates  # a toy model: F = (1, 1) + 2ω
+    >>> result = select_tasks(archive, candidates, predicted, 2, eta=0.0)
     >>> result.preferences  # the middle first; then (3, 1) and (2.5, 1.5) tie: first one wins
     array([[0.5, 0.5],
            [1. , 0. ]])
     >>> result.indices.tolist(), result.predicted.tolist()
     ([2, 0], [[2.0, 2.0], [3.0, 1.0]])
     """
-    base = finite_vector(base_objectives, "base_objectives")
-    m = base.shape[0]
+    m = finite_matrix(candidates, "candidates").shape[1]
     prefs = preference_matrix(candidates, "candidates", m)
     num = prefs.shape[0]
-    archive = np.asarray(archive_objectives, dtype=np.float64)
-    archive = archive.reshape(0, m) if archive.size == 0 else archive
-    archive = finite_matrix(archive, "archive_objectives", m)
+    if num == 0:
+        raise ValueError("candidates: expected at least one candidate, got 0")
+    predicted = finite_matrix(predicted, "predicted", m, rows=num)
+    points = np.asarray(archive, dtype=np.float64)
+    points = finite_matrix(points.reshape(0, m) if points.size == 0 else points, "archive", m)
     ref = np.zeros(m) if ref_point is None else finite_vector(ref_point, "ref_point", m)
     eta = _non_negative_float(eta, "eta")
     n = check_non_negative_int(n, "n")
-    if num == 0:
-        raise ValueError("candidates: expected at least one candidate, got 0")
-    if distinct and n > num:
+    if n > num:
         raise ValueError(f"n: expected at most {num} (the number of candidates), got {n}")
 
-    predicted = _predict(model, base, prefs)
     if isinstance(scale, str) and scale == "auto":
-        factor = _auto_scale(np.concatenate([archive, predicted]), ref)
+        factor = _auto_scale(np.concatenate([points, predicted]), ref)
     else:
         factor = _scale(scale, m)
 
     def units(p: NDArray[np.float64]) -> NDArray[np.float64]:
         return (p - ref) / factor
 
-    front = units(archive)
-    if within_ref:
-        front = front[(front >= 0).all(axis=1)]
-    front = _pareto(front)
+    front = units(points)
+    front = _pareto(front[(front >= 0).all(axis=1)])
     proposals = units(predicted)
-    inside = (proposals >= 0).all(axis=1) if within_ref else np.ones(num, dtype=bool)
+    inside = (proposals >= 0).all(axis=1)
     available = np.ones(num, dtype=bool)
     current = _metric(front, eta)
 
@@ -289,8 +268,7 @@ def select_tasks(
         current = float(values[best])
         picks.append(best)
         scores.append(current)
-        if distinct:
-            available[best] = False
+        available[best] = False
 
     indices = np.array(picks, dtype=np.int64)
     return SelectionResult(
@@ -300,21 +278,6 @@ def select_tasks(
         indices=indices,
         scale=factor,
     )
-
-
-def _predict(
-    model: Predictor, base: NDArray[np.float64], prefs: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    if not callable(model):
-        raise ValueError(f"model: expected an ImprovementModel or a callable, got {model!r}")
-    predicted = np.asarray(model(base.copy(), prefs.copy()), dtype=np.float64)
-    if predicted.shape != prefs.shape or not np.isfinite(predicted).all():
-        raise ValueError(
-            f"model: expected finite predictions of shape {prefs.shape}, got shape "
-            f"{predicted.shape}"
-            + ("" if predicted.shape != prefs.shape else " with non-finite values")
-        )
-    return predicted
 
 
 def _pareto(z: NDArray[np.float64]) -> NDArray[np.float64]:

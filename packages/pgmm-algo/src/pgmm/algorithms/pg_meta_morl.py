@@ -264,15 +264,13 @@ class PGMetaMORL:
 
     def _select_tasks(self, base: np.ndarray) -> np.ndarray:
         bench, cfg = self.bench, self.config
-        model = ImprovementModel(window=cfg.prediction_window)
-        model.fit(self.buffer)
+        model = ImprovementModel(window=cfg.prediction_window).fit(self.buffer)
         candidates = candidate_preferences(bench.reward_dim, cfg.candidates, rng=bench.rng)
         result = select_tasks(
             self.archive.objectives,
-            base,
-            model,
+            candidates,
+            model.predict(base, candidates),
             cfg.num_tasks,
-            candidates=candidates,
             ref_point=self.archive.ref_point,
             eta=cfg.eta,
         )

@@ -604,7 +604,7 @@ class PGMORL:
         self.offspring = []
 
     def _select_tasks(self) -> None:
-        cfg, m, n = self.config, self.bench.reward_dim, self.num_tasks
+        cfg, n = self.config, self.num_tasks
         owners, prefs, predicted = [], [], []
         for i, member in enumerate(self.population):
             node = member.node
@@ -629,13 +629,12 @@ class PGMORL:
             )
         if not owners:
             return  # every direction was tried from every member: continue as we are
-        candidates, predictions = np.concatenate(prefs), np.concatenate(predicted)
+        candidates = np.concatenate(prefs)
         result = select_tasks(
             self.archive.objectives,
-            np.zeros(m),
-            lambda _base, _prefs: predictions,
+            candidates,
+            np.concatenate(predicted),
             min(n, len(owners)),
-            candidates=candidates,
             ref_point=self.archive.ref_point,
             eta=float(cfg.eta or 0.0),
             scale=None if cfg.metric_units == "raw" else "auto",
