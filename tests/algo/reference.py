@@ -33,7 +33,11 @@ class PolicyLoss(NamedTuple):
 
 
 def clipped_policy_loss(
-    log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor, *, clip_coef: float
+    log_prob: torch.Tensor,
+    old_log_prob: torch.Tensor,
+    advantages: torch.Tensor,
+    *,
+    clip_coef: float,
 ) -> PolicyLoss:
     """PPO's clipped surrogate, negated for minimisation, per policy.
 
