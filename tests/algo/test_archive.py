@@ -140,27 +140,8 @@ def test_positive_only_leaves_out_vectors_with_a_negative_entry():
     assert origin.hypervolume() == origin.hypervolume(positive_only=True) == pytest.approx(3.0)
 
 
-def test_max_size_prunes_the_smallest_hypervolume_contribution():
-    front = [(0, 10), (4, 9), (5, 5), (9, 4), (10, 0)]
-    # Contributions: 0, 16, 1, 16, 0. Both zeros go (the newest first), then (5, 5).
-    archive = ParetoArchive(2, max_size=3)
-    assert archive.add([entry(p) for p in front]) == [False, True, True, True, False]
-    assert archive.max_size == 3
-    archive = ParetoArchive(2, max_size=2)
-    assert archive.add([entry(p) for p in front]) == [False, True, False, True, False]
-    np.testing.assert_array_equal(archive.objectives, [[4, 9], [9, 4]])
-    # An entry that would be pruned at once is reported as not kept.
-    assert archive.add([entry([6, 6.5])]) == [False]
-
-
-def test_max_size_removes_the_newest_of_equal_contributions():
-    archive = ParetoArchive(2, max_size=2)
-    # Each of the three contributes exactly 1.
-    assert archive.add([entry([1, 3]), entry([2, 2]), entry([3, 1])]) == [True, True, False]
-
-
 def test_json_round_trip():
-    archive = ParetoArchive(3, ref_point=[0.0, -1.0, 0.5], max_size=10)
+    archive = ParetoArchive(3, ref_point=[0.0, -1.0, 0.5])
     rng = np.random.default_rng(0)
     points = rng.uniform(0, 1, (30, 3))
     archive.add(
@@ -174,7 +155,6 @@ def test_json_round_trip():
     np.testing.assert_array_equal(restored.objectives, archive.objectives)  # exact floats
     np.testing.assert_array_equal(restored.preferences, archive.preferences)
     np.testing.assert_array_equal(restored.ref_point, archive.ref_point)
-    assert restored.max_size == 10
     for a, b in zip(archive.entries, restored.entries, strict=True):
         assert (a.id, a.step, a.iteration, a.origin) == (b.id, b.step, b.iteration, b.origin)
         assert b.policy_state is None
@@ -203,6 +183,10 @@ def test_from_json_dict_rejects_corrupt_data():
     with pytest.raises(ValueError, match="data"):
         ParetoArchive.from_json_dict(bad)
     assert len(ParetoArchive.from_json_dict(ParetoArchive(2).to_json_dict())) == 0
+    # archives written before the size option went say "max_size": null; a bound is refused
+    assert len(ParetoArchive.from_json_dict({**data, "max_size": None})) == 2
+    with pytest.raises(ValueError, match="max_size"):
+        ParetoArchive.from_json_dict({**data, "max_size": 3})
 
 
 def test_bad_input_names_the_argument():
@@ -222,5 +206,3 @@ def test_bad_input_names_the_argument():
         ParetoArchive(2, ref_point=[0.0])
     with pytest.raises(ValueError, match="reward_dim"):
         ParetoArchive(1)
-    with pytest.raises(ValueError, match="max_size"):
-        ParetoArchive(2, max_size=0)

@@ -86,9 +86,13 @@ def test_bad_input_is_named_before_any_work(argv, message, capsys):
 @pytest.mark.parametrize(
     ("weights", "message"),
     [
-        ("0.5,0.3,0.2", "--weights: expected 2 numbers (one per objective), got 3"),
-        ("1.5,-0.5", "--weights: expected non-negative numbers"),
-        ("0.5,0.6", "--weights: expected numbers summing to 1, got sum 1.1"),
+        ("0.5,0.3,0.2", "--weights: expected 2 weights per preference (one per objective), got 3"),
+        ("1.5,-0.5", "--weights: expected non-negative weights summing to 1, got [1.5, -0.5]"),
+        (
+            "0.5,0.6",
+            "--weights: expected non-negative weights summing to 1, got [0.5, 0.6] (sum 1.1)",
+        ),
+        ("0.5,nan", "--weights: expected finite values"),
         ("a,b", "--weights: expected comma-separated numbers"),
     ],
 )

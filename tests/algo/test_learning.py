@@ -12,6 +12,7 @@ import pytest
 from pgmm.algorithms.meta_rl import adapt_to_tasks, meta_update
 from pgmm.algorithms.pg_meta_morl import PGMetaMORL
 from pgmm.config import MetaMORLConfig, PGMetaMORLConfig, PPOConfig, RAConfig, RunConfig
+from pgmm.ppo import make_batch, make_optimizer
 from pgmm.trainer import Settings, build, train
 from pgmm.workbench import Workbench
 
@@ -33,7 +34,7 @@ def test_the_meta_update_improves_the_meta_policys_scalarised_objective():
     """
     bench = _bench(1)
     meta = bench.new_policy(1)
-    optimizer = bench.new_optimizer(meta)
+    optimizer = make_optimizer(meta, bench.ppo)
     preferences = np.array([[0.9, 0.1], [0.8, 0.2], [0.7, 0.3]])
     before = preferences @ bench.evaluate(meta)[0]
     for _ in range(4):
@@ -58,8 +59,8 @@ def test_algorithm_3s_estimate_tracks_the_measured_improvement():
     parents = np.repeat(np.arange(2), 6)
     weights = np.tile(np.linspace([1.0, 0.0], [0.0, 1.0], 6), (2, 1))
     copies = parent.select(parents.tolist())
-    batch = bench.batch(rollout.select(parents.tolist()), copies, weights)
-    bench.update(copies, bench.new_optimizer(copies), batch, where="test", epochs=4)
+    batch = make_batch(rollout.select(parents.tolist()), copies, weights, config=bench.ppo)
+    bench.update(copies, make_optimizer(copies, bench.ppo), batch, where="test", epochs=4)
     advantages = bench.objective_advantages(rollout, parent)[parents]
     estimate = algo._surrogate_improvement(copies, batch, advantages, rollout, parents)
     measured = bench.evaluate(copies) - bench.evaluate(parent)[parents]

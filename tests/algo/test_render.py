@@ -90,8 +90,10 @@ def test_choose_by_id_by_nearest_preference_or_spread():
         choose_policies(archive, ids=[99])
     with pytest.raises(ValueError, match="not both"):
         choose_policies(archive, ids=[ids[0]], weights=[[0.5, 0.5]])
-    with pytest.raises(ValueError, match="weights: expected non-negative rows summing to 1"):
+    with pytest.raises(ValueError, match="weights: expected non-negative weights summing to 1"):
         choose_policies(archive, weights=[[0.5, 0.6]])
+    with pytest.raises(ValueError, match=r"in every row, got row 1: \[0.5, 0.6\] \(sum 1.1\)"):
+        choose_policies(archive, weights=[[0.5, 0.5], [0.5, 0.6]])
     with pytest.raises(ValueError, match="archive is empty"):
         choose_policies(ParetoArchive(2))
 
@@ -198,7 +200,7 @@ def test_cli_render(cheetah_run, tmp_path, capsys):
         (["--out", "x.avi"], "out: expected a .mp4 or .gif file, got 'x.avi'"),
         (["--out", "x.gif", "--policy", "9999"], "policy: expected ids of archived policies"),
         (["--out", "x.gif", "--policy", "a"], "--policy: expected comma-separated ids"),
-        (["--out", "x.gif", "--weights", "0.5,0.6"], "--weights: expected numbers summing to 1"),
+        (["--out", "x.gif", "--weights", "0.5,0.6"], "--weights: expected non-negative weights"),
         (["--out", "x.gif", "--size", "10"], "--size: expected WIDTHxHEIGHT"),
         (["--out", "x.gif", "--episodes", "0"], "--episodes: expected a positive number"),
         (["--out", "x.gif", "--layout", "sequence", "--every", "0"], "every: expected a pos"),

@@ -4,6 +4,7 @@ in the algo environment only)."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -79,7 +80,7 @@ def test_on_by_default_into_the_run_folder(tmp_path):
 
 def test_an_explicit_folder_and_a_resumed_run_log_each_iteration_once(tmp_path):
     pytest.importorskip("tensorboard")
-    from pgmm.trainer import Settings, replace_total_steps, train
+    from pgmm.trainer import Settings, train
 
     run, board = tmp_path / "run", tmp_path / "tb"
     assert main(["train", *TOY, "--total-steps", "384", "--out", str(run),
@@ -95,7 +96,10 @@ def test_an_explicit_folder_and_a_resumed_run_log_each_iteration_once(tmp_path):
     # a larger budget, resumed: the history is written again under a purge of the old files
     from pgmm.runs import RunFolder
 
-    settings = replace_total_steps(Settings.from_dict(RunFolder.open(run).config()), 1152)
+    settings = Settings.from_dict(RunFolder.open(run).config())
+    settings = dataclasses.replace(
+        settings, run=dataclasses.replace(settings.run, total_steps=1152)
+    )
     train(settings, run, resume=True, progress="none", tensorboard=board)
     rows = _metrics(run)
     assert len(rows) > len(first)

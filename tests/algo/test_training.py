@@ -19,6 +19,7 @@ from pgmm.config import (
     RAConfig,
     RunConfig,
 )
+from pgmm.ppo import make_batch
 from pgmm.runs import RunFolder
 from pgmm.trainer import Settings, train
 from pgmm.workbench import TrainingDivergedError
@@ -272,7 +273,8 @@ def test_surrogate_improvement_is_zero_for_an_unchanged_policy():
     rollout = bench.collect(parent, where="test")
     parents = np.array([0, 0, 1])
     copies = parent.select(parents.tolist())
-    batch = bench.batch(rollout.select(parents.tolist()), copies, np.full((3, 2), 0.5))
+    prefs = np.full((3, 2), 0.5)
+    batch = make_batch(rollout.select(parents.tolist()), copies, prefs, config=bench.ppo)
     advantages = bench.objective_advantages(rollout, parent)[parents]
     delta = algo._surrogate_improvement(copies, batch, advantages, rollout, parents)
     assert delta.shape == (3, 2)

@@ -5,7 +5,6 @@ Every check raises ``ValueError`` naming the argument and saying what was expect
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -23,17 +22,6 @@ def check_non_negative_int(value: Any, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
         raise ValueError(f"{name}: expected a non-negative integer, got {value!r}")
     return int(value)
-
-
-def check_positive(value: Any, name: str) -> float:
-    """A positive finite number, as a float."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = math.nan
-    if not (math.isfinite(number) and number > 0):
-        raise ValueError(f"{name}: expected a positive finite number, got {value!r}")
-    return number
 
 
 def finite_vector(value: ArrayLike, name: str, length: int | None = None) -> NDArray[np.float64]:
@@ -82,11 +70,25 @@ def finite_matrix(
 
 
 def preference_matrix(value: ArrayLike, name: str, columns: int) -> NDArray[np.float64]:
-    """Preference rows: finite, non-negative, each summing to 1 (to 1e-6)."""
-    array = finite_matrix(value, name, columns)
-    if (array < -1e-9).any() or not np.allclose(array.sum(axis=1), 1.0, atol=1e-6):
-        bad = int(np.flatnonzero((array < -1e-9).any(axis=1) | ~np.isclose(array.sum(1), 1.0))[0])
+    """Preferences ω, one per row: ``columns`` finite non-negative weights summing to 1.
+
+    The one preference check of pgmm (task selection, the data buffer R, adaptation and the
+    ``--weights`` of the command line, which passes its flag as ``name``). Entries down to
+    −1e-9 and sums within 1e-6 of 1 pass, for rounding.
+    """
+    array = finite_matrix(value, name)
+    if array.shape[1] != columns:
         raise ValueError(
-            f"{name}: expected non-negative rows summing to 1, got row {bad}: {array[bad].tolist()}"
+            f"{name}: expected {columns} weights per preference (one per objective), "
+            f"got {array.shape[1]}"
+        )
+    sums = array.sum(axis=1)
+    bad = np.flatnonzero((array < -1e-9).any(axis=1) | (np.abs(sums - 1.0) > 1e-6))
+    if bad.size:
+        row = int(bad[0])
+        where = ("", "") if array.shape[0] == 1 else (" in every row", f"row {row}: ")
+        raise ValueError(
+            f"{name}: expected non-negative weights summing to 1{where[0]}, got {where[1]}"
+            f"{array[row].tolist()} (sum {sums[row]:.6g})"
         )
     return array

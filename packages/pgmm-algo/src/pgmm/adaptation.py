@@ -19,11 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from pgmm.algorithms.common import restore_archive
+from pgmm._validation import preference_matrix
 from pgmm.archive import ArchiveEntry, ParetoArchive
 from pgmm.config import PPOConfig, RunConfig
 from pgmm.envs import env_dims
 from pgmm.nets import StackedPolicy
+from pgmm.ppo import make_optimizer
 from pgmm.runs import RunFolder, RunFolderError
 from pgmm.workbench import Workbench
 
@@ -41,18 +42,6 @@ class AdaptationResult:
     policy_states: list[dict[str, Any]]
     learning_steps: int
     eval_steps: int
-
-
-def _check_preferences(preferences: Any, reward_dim: int) -> np.ndarray:
-    prefs = np.asarray(preferences, dtype=np.float64)
-    if prefs.ndim != 2 or prefs.shape[1] != reward_dim:
-        raise ValueError(f"preferences: expected shape (K, {reward_dim}), got {prefs.shape}")
-    if not np.all(np.isfinite(prefs)) or np.any(prefs < 0):
-        raise ValueError("preferences: expected non-negative finite weights")
-    sums = prefs.sum(axis=1)
-    if np.any(np.abs(sums - 1.0) > 1e-6):
-        raise ValueError(f"preferences: expected each row to sum to 1, got sums {sums.tolist()}")
-    return prefs
 
 
 def adapt(
@@ -91,7 +80,7 @@ def adapt(
     if iterations <= 0:
         raise ValueError(f"iterations: expected a positive number, got {iterations}")
     ppo = dataclasses.replace(PPOConfig() if ppo is None else ppo, lr_decay=False)
-    prefs = _check_preferences(preferences, env_dims(env_id).reward_dim)
+    prefs = preference_matrix(preferences, "preferences", env_dims(env_id).reward_dim)
     k = prefs.shape[0]
     run = RunConfig(
         env_id=env_id,
@@ -109,7 +98,7 @@ def adapt(
             policy = StackedPolicy.from_states(
                 [initial_state] * k, normalize_obs=ppo.normalize_obs, obs_clip=ppo.obs_clip
             )
-        optimizer = bench.new_optimizer(policy)
+        optimizer = make_optimizer(policy, bench.ppo)
         history = [bench.evaluate(policy)]
         for i in range(iterations):
             bench.ppo_iteration(policy, optimizer, prefs, where=f"adaptation iteration {i + 1}")
@@ -171,7 +160,7 @@ def evaluate_run(run: RunFolder, *, episodes: int = 1, seed: int = 0) -> ParetoA
     settings = _run_settings(run)
     record = run.load_archive()
     states = run.load_policies().get("archive", [])
-    archive = restore_archive(record, states)
+    archive = ParetoArchive.from_json_dict(record, policy_states=states)
     fresh = ParetoArchive(archive.reward_dim, ref_point=archive.ref_point)
     if len(archive) == 0:
         return fresh

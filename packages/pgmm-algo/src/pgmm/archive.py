@@ -11,10 +11,7 @@ Rules, each chosen so that the archive is a pure function of the sequence of ent
 * **Duplicates.** An entry whose objective vector equals (exactly) that of an entry already kept
   is rejected: the older policy stays, so the step at which a point was first reached is kept.
 * **Order.** Entries are kept in insertion order; :attr:`ParetoArchive.objectives` follows it.
-* **Size.** With ``max_size``, while the archive is too large, the entry with the smallest
-  hypervolume contribution (w.r.t. ``ref_point``) is removed, recomputing the contributions
-  after each removal; ties remove the newest entry. Entries outside the reference box contribute
-  nothing, so they go first.
+* **Size.** Unbounded, as PGMORL's external Pareto archive.
 * **Negative objectives.** As in PGMORL, objective vectors with a negative entry may be excluded
   from the front the hypervolume and sparsity are measured on (``positive_only=True``); they are
   never dropped from the archive itself.
@@ -109,9 +106,6 @@ class ParetoArchive:
         Number of objectives ``m`` (at least 2).
     ref_point : array_like, shape (m,), optional
         Reference point of the hypervolume; default the origin, as in PGMORL.
-    max_size : int, optional
-        Largest number of entries kept; beyond it the entries with the smallest hypervolume
-        contribution are pruned (see the module docstring). Default: unbounded.
 
     Examples
     --------
@@ -135,13 +129,7 @@ class ParetoArchive:
     (3, 2)
     """
 
-    def __init__(
-        self,
-        reward_dim: int,
-        *,
-        ref_point: ArrayLike | None = None,
-        max_size: int | None = None,
-    ) -> None:
+    def __init__(self, reward_dim: int, *, ref_point: ArrayLike | None = None) -> None:
         self._m = check_reward_dim(reward_dim)
         if ref_point is None:
             ref = np.zeros(self._m)
@@ -149,11 +137,6 @@ class ParetoArchive:
             ref = finite_vector(ref_point, "ref_point", self._m)
         ref.flags.writeable = False
         self._ref = ref
-        if max_size is not None:
-            max_size = check_non_negative_int(max_size, "max_size")
-            if max_size == 0:
-                raise ValueError("max_size: expected a positive integer or None, got 0")
-        self._max_size = max_size
         self._entries: list[ArchiveEntry] = []
         self._objectives = np.empty((0, self._m))
         self._next_id = 0
@@ -167,11 +150,6 @@ class ParetoArchive:
     def ref_point(self) -> NDArray[np.float64]:
         """Reference point of :meth:`hypervolume` (read-only)."""
         return self._ref
-
-    @property
-    def max_size(self) -> int | None:
-        """Largest number of entries kept, or None."""
-        return self._max_size
 
     @property
     def entries(self) -> tuple[ArchiveEntry, ...]:
@@ -197,7 +175,7 @@ class ParetoArchive:
         return iter(tuple(self._entries))
 
     def __repr__(self) -> str:
-        return f"ParetoArchive(reward_dim={self._m}, len={len(self)}, max_size={self._max_size})"
+        return f"ParetoArchive(reward_dim={self._m}, len={len(self)})"
 
     def add(self, entries: ArchiveEntry | Iterable[ArchiveEntry]) -> list[bool]:
         """Offer entries to the archive and keep the non-dominated set.
@@ -211,8 +189,7 @@ class ParetoArchive:
         Returns
         -------
         list of bool
-            For each offered entry, whether it is in the archive after the update (and after
-            any pruning to ``max_size``).
+            For each offered entry, whether it is in the archive after the update.
 
         Raises
         ------
@@ -239,21 +216,9 @@ class ParetoArchive:
         candidates = self._entries + batch
         points = np.concatenate([self._objectives, np.stack([e.objectives for e in batch])])
         keep = _first_of_nondominated(points)
-        if self._max_size is not None:
-            keep = self._prune(points, keep)
         self._entries = [entry for entry, kept in zip(candidates, keep, strict=True) if kept]
         self._objectives = points[keep]
         return keep[len(candidates) - len(batch) :].tolist()
-
-    def _prune(self, points: NDArray[np.float64], keep: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        assert self._max_size is not None
-        keep = keep.copy()
-        while keep.sum() > self._max_size:
-            kept = np.flatnonzero(keep)
-            contributions = mo_metrics.hypervolume_contributions(points[kept], ref=self._ref)
-            smallest = np.flatnonzero(contributions == contributions.min())
-            keep[kept[smallest[-1]]] = False
-        return keep
 
     def _front(self, positive_only: bool) -> NDArray[np.float64]:
         points = self._objectives
@@ -290,7 +255,6 @@ class ParetoArchive:
             "version": 1,
             "reward_dim": self._m,
             "ref_point": self._ref.tolist(),
-            "max_size": self._max_size,
             "next_id": self._next_id,
             "entries": [entry.to_json_dict() for entry in self._entries],
         }
@@ -319,10 +283,11 @@ class ParetoArchive:
             raise ValueError("data: expected a dict written by ParetoArchive.to_json_dict")
         if data.get("version") != 1:
             raise ValueError(f"data: expected version 1, got {data.get('version')!r}")
+        if data.get("max_size") is not None:  # older files say "max_size": null
+            size = data["max_size"]
+            raise ValueError(f"data: expected an unbounded archive, got max_size {size!r}")
         try:
-            archive = cls(
-                data["reward_dim"], ref_point=data["ref_point"], max_size=data["max_size"]
-            )
+            archive = cls(data["reward_dim"], ref_point=data["ref_point"])
             entries = [ArchiveEntry(**item) for item in data["entries"]]
             next_id = check_non_negative_int(data["next_id"], "next_id")
         except (KeyError, TypeError) as error:

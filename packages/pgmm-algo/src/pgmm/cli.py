@@ -292,7 +292,7 @@ def _parse_size(text: str, option: str) -> tuple[int, int]:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from pgmm.envs import reward_dim_of
+    from pgmm.envs import env_dims
     from pgmm.render import render_run, use_headless_gl
     from pgmm.runs import RunFolder
     from pgmm.trainer import Settings
@@ -307,7 +307,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
         except ValueError:
             raise CLIError(f"--policy: expected comma-separated ids, got {args.policy!r}") from None
     if args.weights is not None:
-        m = reward_dim_of(settings.run.env_id)
+        m = env_dims(settings.run.env_id).reward_dim
         weights = [_parse_weights(text, m) for text in args.weights]
     for option, value in (("--count", args.count), ("--episodes", args.episodes)):
         if value <= 0:
@@ -432,7 +432,7 @@ def _read_toml(path: Path, tables: dict[str, dict[str, Any]]) -> dict[str, dict[
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from pgmm.runs import RunFolder
-    from pgmm.trainer import Settings, front_table, replace_total_steps, train
+    from pgmm.trainer import Settings, front_table, train
     from pgmm.workbench import env_kwargs
 
     progress = "log" if args.quiet else "bar"
@@ -454,7 +454,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
             )
         if hasattr(args, "run.total_steps"):
             steps = parse_field_text(RunConfig, "total_steps", getattr(args, "run.total_steps"))
-            settings = replace_total_steps(settings, steps)
+            settings = dataclasses.replace(
+                settings, run=dataclasses.replace(settings.run, total_steps=steps)
+            )
         if hasattr(args, "run.threads"):
             threads = parse_field_text(RunConfig, "threads", getattr(args, "run.threads"))
             settings = dataclasses.replace(
@@ -527,19 +529,16 @@ def _check_env(env_id: str) -> None:
 
 
 def _parse_weights(text: str, reward_dim: int) -> np.ndarray:
+    from pgmm._validation import preference_matrix
+
     try:
-        weights = np.array([float(x) for x in text.split(",")], dtype=np.float64)
+        weights = [float(x) for x in text.split(",")]
     except ValueError:
         raise CLIError(f"--weights: expected comma-separated numbers, got {text!r}") from None
-    if weights.shape != (reward_dim,):
-        raise CLIError(
-            f"--weights: expected {reward_dim} numbers (one per objective), got {weights.size}"
-        )
-    if not np.all(np.isfinite(weights)) or np.any(weights < 0):
-        raise CLIError(f"--weights: expected non-negative numbers, got {text!r}")
-    if abs(weights.sum() - 1.0) > 1e-6:
-        raise CLIError(f"--weights: expected numbers summing to 1, got sum {weights.sum():.6g}")
-    return weights
+    try:
+        return preference_matrix([weights], "--weights", reward_dim)[0]
+    except ValueError as error:
+        raise CLIError(str(error)) from None
 
 
 def _cmd_adapt(args: argparse.Namespace) -> int:
@@ -551,9 +550,9 @@ def _cmd_adapt(args: argparse.Namespace) -> int:
         raise CLIError(f"--iterations: expected a positive number, got {args.iterations}")
     run = RunFolder.open(args.run)
     settings = Settings.from_dict(run.config())
-    from pgmm.envs import reward_dim_of
+    from pgmm.envs import env_dims
 
-    weights = _parse_weights(args.weights, reward_dim_of(settings.run.env_id))
+    weights = _parse_weights(args.weights, env_dims(settings.run.env_id).reward_dim)
     if args.threads is not None and args.threads <= 0:
         raise CLIError(f"--threads: expected a positive number, got {args.threads}")
     result = adapt_run(

@@ -89,11 +89,6 @@ def physics_threads(threads: int | None, copies: int) -> int:
     return max(1, min(wanted, copies))
 
 
-def reward_dim_of(env_id: str) -> int:
-    """Number of objectives of ``env_id``."""
-    return env_dims(env_id).reward_dim
-
-
 def describe_envs() -> str:
     """A table of the trainable environments: id, objectives, observation/action sizes, horizon."""
     rows = [("id", "objectives", "obs", "act", "max steps")]  # objectives: their names

@@ -620,11 +620,11 @@ def render_run(
     ``options`` are those of :func:`render_policies` but the network settings, which come from
     the run's configuration.
     """
-    from pgmm.algorithms.common import restore_archive
     from pgmm.trainer import Settings
 
     settings = Settings.from_dict(run.config())
-    archive = restore_archive(run.load_archive(), run.load_policies().get("archive", []))
+    states = run.load_policies().get("archive", [])
+    archive = ParetoArchive.from_json_dict(run.load_archive(), policy_states=states)
     picked = choose_policies(archive, ids=ids, weights=weights, count=count)
     return render_policies(
         settings.run.env_id,

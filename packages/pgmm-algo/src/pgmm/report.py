@@ -207,7 +207,7 @@ def run_report(
     seed: int = 0,
 ) -> str:
     """The HTML page of a run folder (see the module docstring)."""
-    from pgmm.algorithms.common import restore_archive
+    from pgmm.archive import ParetoArchive
     from pgmm.bench import ALGORITHM_LABELS
     from pgmm.envs import env_dims
     from pgmm.plotting import figure_png, front_figure, quality_figure
@@ -217,7 +217,7 @@ def run_report(
     env_id = settings.run.env_id
     names = list(env_dims(env_id).objective_names)
     record = run.load_archive()
-    archive = restore_archive(record)
+    archive = ParetoArchive.from_json_dict(record)
     metrics = run.load_metrics()
     positive = settings.run.positive_front_only
     label = ALGORITHM_LABELS.get(settings.algo, settings.algo)
@@ -343,11 +343,12 @@ def _animations(
     size: tuple[int, int],
     seed: int,
 ) -> str:
-    from pgmm.algorithms.common import restore_archive
+    from pgmm.archive import ParetoArchive
     from pgmm.plotting import figure_png, point_figure
     from pgmm.render import gif_bytes
 
-    archive = restore_archive(record, run.load_policies().get("archive", []))
+    states = run.load_policies().get("archive", [])
+    archive = ParetoArchive.from_json_dict(record, policy_states=states)
     width, height = size
     cards = []
     for i in shown:

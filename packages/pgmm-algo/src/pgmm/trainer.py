@@ -403,9 +403,3 @@ def front_table(archive: ParetoArchive, objective_names: Sequence[str] | None = 
     lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))]
     lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
     return "\n".join(lines)
-
-
-def replace_total_steps(settings: Settings, total_steps: int) -> Settings:
-    return dataclasses.replace(
-        settings, run=dataclasses.replace(settings.run, total_steps=total_steps)
-    )

@@ -35,7 +35,7 @@ from pgmm.config import PPOConfig, RunConfig
 from pgmm.envs import env_dims, physics_threads
 from pgmm.evaluation import evaluate
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import PPOBatch, linear_lr, make_batch, make_optimizer, ppo_update
+from pgmm.ppo import PPOBatch, linear_lr, make_batch, ppo_update
 from pgmm.rollout import Rollout, RolloutCollector
 
 # Evaluation envs are kept per stack size; Algorithm 3's screened subsets come in many sizes.
@@ -108,9 +108,6 @@ class Workbench:
             self.ppo,
             generator=self.torch_generator,
         )
-
-    def new_optimizer(self, policy: StackedPolicy) -> torch.optim.Optimizer:
-        return make_optimizer(policy, self.ppo)
 
     def learning_rate(self) -> float:
         """Linearly decayed step size, by the fraction of :attr:`lr_schedule` used."""
@@ -204,23 +201,6 @@ class Workbench:
         return self.evaluate(policy)
 
     # --- learning -------------------------------------------------------------------------------
-    def batch(
-        self,
-        rollout: Rollout,
-        policy: StackedPolicy,
-        preferences: np.ndarray,
-        *,
-        recompute_log_prob: bool = True,
-    ) -> PPOBatch:
-        """Per-objective GAE, scalarised by each policy's preference (see :func:`make_batch`)."""
-        return make_batch(
-            rollout,
-            policy,
-            preferences,
-            config=self.ppo,
-            recompute_log_prob=recompute_log_prob,
-        )
-
     def objective_advantages(self, rollout: Rollout, policy: StackedPolicy) -> torch.Tensor:
         """[K, m, S] advantages of each objective alone, in raw reward units.
 
@@ -229,8 +209,12 @@ class Workbench:
         """
         k, m = policy.num_policies, self.reward_dim
         unit = np.tile(np.eye(m), (k, 1))
-        batch = self.batch(
-            rollout.replicate(m), policy.replicate(m), unit, recompute_log_prob=False
+        batch = make_batch(
+            rollout.replicate(m),
+            policy.replicate(m),
+            unit,
+            config=self.ppo,
+            recompute_log_prob=False,
         )
         return batch.advantages.reshape(k, m, -1)
 
@@ -269,7 +253,7 @@ class Workbench:
     ) -> Rollout:
         """Plain PPO: sample with each policy, then update each on its own data and preference."""
         rollout = self.collect(policy, where=f"{where} (rollout)")
-        batch = self.batch(rollout, policy, preferences)
+        batch = make_batch(rollout, policy, preferences, config=self.ppo)
         self.update(policy, optimizer, batch, where=f"{where} (update)")
         return rollout
 

@@ -39,16 +39,13 @@ def archive_entries(
 
 
 def archive_state(archive: ParetoArchive) -> dict[str, Any]:
-    """The archive as checkpoint data: its JSON record plus the policy states, in entry order."""
+    """The archive as checkpoint data: its JSON record plus the policy states, in entry order
+    (``ParetoArchive.from_json_dict(state["record"], policy_states=state["policies"])`` is the
+    inverse)."""
     return {
         "record": archive.to_json_dict(),
         "policies": [entry.policy_state for entry in archive.entries],
     }
-
-
-def restore_archive(record: dict[str, Any], policies: Sequence[Any] | None = None) -> ParetoArchive:
-    """Rebuild an archive from its JSON record, re-attaching policy states if given."""
-    return ParetoArchive.from_json_dict(record, policy_states=policies)
 
 
 def train_and_archive(

@@ -26,13 +26,13 @@ import mo_metrics
 from pgmm.algorithms.common import (
     archive_entries,
     archive_state,
-    restore_archive,
     train_and_archive,
 )
 from pgmm.algorithms.meta_rl import adapt_to_tasks, meta_update
 from pgmm.archive import ParetoArchive
 from pgmm.config import MetaMORLConfig
 from pgmm.nets import StackedPolicy
+from pgmm.ppo import make_optimizer
 from pgmm.workbench import Workbench
 
 
@@ -44,7 +44,7 @@ class MetaMORL:
         config = config.resolved(bench.reward_dim)
         self.config = config
         self.meta = bench.new_policy(1)
-        self.meta_optimizer = bench.new_optimizer(self.meta)
+        self.meta_optimizer = make_optimizer(self.meta, bench.ppo)
         self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
         self.iteration = 0
         self.finetune_preferences = mo_metrics.uniform_weights(
@@ -104,7 +104,7 @@ class MetaMORL:
         else:
             if self.finetune is None:
                 self.finetune = self.meta.replicate(self.config.finetune_tasks)
-                self.finetune_optimizer = bench.new_optimizer(self.finetune)
+                self.finetune_optimizer = make_optimizer(self.finetune, bench.ppo)
                 self.finetune_start = bench.counters.learning_steps
                 bench.lr_schedule = (self.finetune_start, bench.run.total_steps)
             assert self.finetune_optimizer is not None
@@ -142,12 +142,15 @@ class MetaMORL:
         self.iteration = int(state["iteration"])
         self.meta.load_state_dict(state["meta"])
         self.meta_optimizer.load_state_dict(state["meta_optimizer"])
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )
         self.finetune_start = state.get("finetune_start")
         if self.finetune_start is not None:
             self.bench.lr_schedule = (self.finetune_start, self.bench.run.total_steps)
         if state["finetune"] is not None:
             self.finetune = self.meta.replicate(self.config.finetune_tasks)
             self.finetune.load_state_dict(state["finetune"]["policy"])
-            self.finetune_optimizer = self.bench.new_optimizer(self.finetune)
+            self.finetune_optimizer = make_optimizer(self.finetune, self.bench.ppo)
             self.finetune_optimizer.load_state_dict(state["finetune"]["optimizer"])

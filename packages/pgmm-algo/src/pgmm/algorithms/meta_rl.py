@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import PPOBatch
+from pgmm.ppo import PPOBatch, make_batch, make_optimizer
 from pgmm.rollout import Rollout
 from pgmm.workbench import Workbench
 
@@ -48,12 +48,12 @@ def adapt_to_tasks(
     n = len(preferences)
     rollout_d = bench.collect(meta, where="meta-policy rollout D")
     adapted = meta.replicate(n)
-    optimizer = bench.new_optimizer(adapted)
-    batch_d = bench.batch(rollout_d.replicate(n), adapted, preferences)
+    optimizer = make_optimizer(adapted, bench.ppo)
+    batch_d = make_batch(rollout_d.replicate(n), adapted, preferences, config=bench.ppo)
     for _ in range(adaptation_updates):
         bench.update(adapted, optimizer, batch_d, where="adaptation (Eq. 1)")
     rollout_i = bench.collect(adapted, where="adapted-policy rollouts D_i")
-    batch_i = bench.batch(rollout_i, adapted, preferences)
+    batch_i = make_batch(rollout_i, adapted, preferences, config=bench.ppo)
     prefs = np.asarray(preferences, dtype=np.float64)
     return AdaptedTasks(adapted, prefs, rollout_i, batch_i, rollout_d)
 

@@ -22,10 +22,10 @@ import numpy as np
 import torch
 
 import mo_metrics
-from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
+from pgmm.algorithms.common import archive_state, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import MOEADConfig
-from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
+from pgmm.ppo import load_optimizer_policy_state, make_optimizer, optimizer_policy_state
 from pgmm.workbench import Workbench
 
 
@@ -73,7 +73,7 @@ class MOEAD:
         self.preferences = mo_metrics.uniform_weights(bench.reward_dim, config.num_tasks)
         self.neighbours = neighbourhoods(self.preferences, config.neighbourhood)
         self.policy = bench.new_policy(config.num_tasks)
-        self.optimizer = bench.new_optimizer(self.policy)
+        self.optimizer = make_optimizer(self.policy, bench.ppo)
         self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
         self.ideal = np.full(bench.reward_dim, -np.inf)
         self.iteration = 0
@@ -134,4 +134,7 @@ class MOEAD:
         self.optimizer.load_state_dict(state["optimizer"])
         self.ideal = state["ideal"].numpy().astype(np.float64)
         self.adopted = int(state["adopted"])
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )

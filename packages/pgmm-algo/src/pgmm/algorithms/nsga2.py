@@ -49,10 +49,10 @@ from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
 from pgmm._validation import finite_matrix
-from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
+from pgmm.algorithms.common import archive_state, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import NSGA2Config
-from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
+from pgmm.ppo import load_optimizer_policy_state, make_optimizer, optimizer_policy_state
 from pgmm.workbench import Workbench
 
 __all__ = [
@@ -225,7 +225,7 @@ class NSGA2:
         n = config.population_size
         self.generation_iterations = max(1, round(config.refine_steps / bench.ppo.steps_per_task))
         self.policy = bench.new_policy(n)  # the offspring of the current generation
-        self.optimizer = bench.new_optimizer(self.policy)
+        self.optimizer = make_optimizer(self.policy, bench.ppo)
         self.preferences = mo_metrics.uniform_weights(bench.reward_dim, n)
         self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
         self.parents: list[Individual] = []
@@ -309,4 +309,7 @@ class NSGA2:
         self.policy.load_state_dict(state["policy"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.parents = [Individual.from_state_dict(s) for s in state["parents"]]
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )

@@ -64,12 +64,12 @@ import numpy as np
 import torch
 
 import mo_metrics
-from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.algorithms.common import archive_entries, archive_state
 from pgmm.algorithms.meta_rl import AdaptedTasks, adapt_to_tasks, meta_update
 from pgmm.archive import ArchiveEntry, ParetoArchive
 from pgmm.config import PGMetaMORLConfig
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import PPOBatch
+from pgmm.ppo import PPOBatch, make_batch, make_optimizer
 from pgmm.prediction import ImprovementModel, TaskBuffer
 from pgmm.rollout import Rollout
 from pgmm.selection import candidate_preferences, hybrid_metric, select_tasks
@@ -99,7 +99,7 @@ class PGMetaMORL:
         self.config = config
         m = bench.reward_dim
         self.meta = bench.new_policy(1)
-        self.meta_optimizer = bench.new_optimizer(self.meta)
+        self.meta_optimizer = make_optimizer(self.meta, bench.ppo)
         self.preferences = mo_metrics.uniform_weights(m, config.num_tasks)
         self.buffer = TaskBuffer(m)
         self.archive = ParetoArchive(m, ref_point=bench.run.ref_point)
@@ -179,8 +179,8 @@ class PGMetaMORL:
         weights = mo_metrics.random_weights(m, n * big_m, rng=bench.rng)
         augmented = adapted.select(parents.tolist())
         parent_rollout = rollout.select(parents.tolist())
-        batch = bench.batch(parent_rollout, augmented, weights)
-        optimizer = bench.new_optimizer(augmented)
+        batch = make_batch(parent_rollout, augmented, weights, config=bench.ppo)
+        optimizer = make_optimizer(augmented, bench.ppo)
         bench.update(
             augmented, optimizer, batch, where="data augment (Alg. 3)", epochs=cfg.augment_epochs
         )
@@ -312,4 +312,7 @@ class PGMetaMORL:
         mo = state["meta_objectives"]
         self.meta_objectives = None if mo is None else mo.numpy().astype(np.float64)
         self.buffer = TaskBuffer.from_json_dict(state["buffer"])
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )

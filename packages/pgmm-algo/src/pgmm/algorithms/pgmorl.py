@@ -93,10 +93,10 @@ from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
 from pgmm._validation import finite_matrix, finite_vector
-from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
+from pgmm.algorithms.common import archive_state, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import PGMORLConfig
-from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
+from pgmm.ppo import load_optimizer_policy_state, make_optimizer, optimizer_policy_state
 from pgmm.prediction import fit_hyperbolic
 from pgmm.selection import select_tasks
 from pgmm.workbench import Workbench
@@ -527,7 +527,7 @@ class PGMORL:
         self.warmup_iterations = max(1, round(self.config.warmup_steps / steps))
         self.update_iterations = max(1, round(self.config.update_steps / steps))
         self.policy = bench.new_policy(n)
-        self.optimizer = bench.new_optimizer(self.policy)
+        self.optimizer = make_optimizer(self.policy, bench.ppo)
         self.preferences = mo_metrics.uniform_weights(m, n)
         self.archive = ParetoArchive(m, ref_point=bench.run.ref_point)
         self.graph = OptimizationGraph(m)
@@ -679,4 +679,7 @@ class PGMORL:
         self.graph.load_state_dict(state["graph"])
         self.population = [Member.from_state_dict(s) for s in state["population"]]
         self.offspring = [Member.from_state_dict(s) for s in state["offspring"]]
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )

@@ -10,9 +10,10 @@ from __future__ import annotations
 from typing import Any
 
 import mo_metrics
-from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
+from pgmm.algorithms.common import archive_state, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import RAConfig
+from pgmm.ppo import make_optimizer
 from pgmm.workbench import Workbench
 
 
@@ -25,7 +26,7 @@ class RadialAlgorithm:
         self.config = config
         self.preferences = mo_metrics.uniform_weights(bench.reward_dim, config.num_tasks)
         self.policy = bench.new_policy(config.num_tasks)
-        self.optimizer = bench.new_optimizer(self.policy)
+        self.optimizer = make_optimizer(self.policy, bench.ppo)
         self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
         self.iteration = 0
 
@@ -59,4 +60,7 @@ class RadialAlgorithm:
         self.iteration = int(state["iteration"])
         self.policy.load_state_dict(state["policy"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )
