@@ -54,7 +54,7 @@ from pgmm.rollout import RolloutCollector
 ROOT = Path(__file__).resolve().parents[1]
 
 OBS, ACT, M, S = 17, 6, 2, 2048
-CONFIG = PPOConfig()
+CONFIG = PPOConfig().with_env_copies_for(500)  # mo-HalfCheetah's 500-step episodes: 4 copies
 
 
 def best_of(fn, repeats: int) -> float:
