@@ -92,7 +92,7 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
-from pgmm._validation import finite_matrix, finite_vector
+from pgmm._validation import finite_matrix, finite_vector, preference_matrix
 from pgmm.algorithms.common import archive_state, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import PGMORLConfig
@@ -276,10 +276,8 @@ def candidate_weights(
     array([[1., 0.],
            [0., 1.]])
     """
-    w = finite_vector(centre, "centre")
-    m = w.shape[0]
-    if not np.isclose(w.sum(), 1.0) or (w < -1e-9).any():
-        raise ValueError(f"centre: expected a preference on the simplex, got {w.tolist()}")
+    m = finite_vector(centre, "centre").shape[0]
+    w = preference_matrix([centre], "centre", m)[0]
     if not isinstance(num, int | np.integer) or num < 2:
         raise ValueError(f"num: expected an integer >= 2, got {num!r}")
     done = (
