@@ -39,6 +39,7 @@ import numpy as np
 
 from pgmm.archive import ArchiveEntry, ParetoArchive
 from pgmm.runs import RunFolder
+from pgmm.settings import Settings
 
 __all__ = [
     "PolicyClip",
@@ -620,8 +621,6 @@ def render_run(
     ``options`` are those of :func:`render_policies` but the network settings, which come from
     the run's configuration.
     """
-    from pgmm.trainer import Settings
-
     settings = Settings.from_dict(run.config())
     states = run.load_policies().get("archive", [])
     archive = ParetoArchive.from_json_dict(run.load_archive(), policy_states=states)
