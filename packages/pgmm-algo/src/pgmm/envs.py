@@ -112,8 +112,3 @@ def physics_threads(threads: int | None, copies: int) -> int:
     """
     wanted = available_cpus() if threads is None else threads
     return max(1, min(wanted, copies))
-
-
-def reward_dim_of(env_id: str) -> int:
-    """Number of objectives of ``env_id``."""
-    return env_dims(env_id).reward_dim

@@ -10,7 +10,6 @@ folder, so a killed run resumes from its last finished iteration and ends as an 
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import sys
 import time
@@ -294,10 +293,4 @@ def _log_line(row: dict[str, float], total: int) -> str:
         f"{int(row['eval_steps'])} evaluation steps (budget {total}; "
         f"{row['steps_per_second']:.0f} learning steps/s), "
         f"HV {row['hypervolume']:.6g}, S {row['sparsity']:.6g}, archive {int(row['archive_size'])}"
-    )
-
-
-def replace_total_steps(settings: Settings, total_steps: int) -> Settings:
-    return dataclasses.replace(
-        settings, run=dataclasses.replace(settings.run, total_steps=total_steps)
     )

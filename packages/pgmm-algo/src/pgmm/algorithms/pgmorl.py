@@ -22,11 +22,11 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
-from pgmm._validation import finite_matrix, finite_vector
-from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
+from pgmm._validation import finite_matrix, finite_vector, preference_matrix
+from pgmm.algorithms.common import archive_state, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import PGMORLConfig
-from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
+from pgmm.ppo import load_optimizer_policy_state, make_optimizer, optimizer_policy_state
 from pgmm.prediction import fit_hyperbolic
 from pgmm.selection import select_tasks
 from pgmm.workbench import Workbench
@@ -206,10 +206,8 @@ def candidate_weights(
     array([[1., 0.],
            [0., 1.]])
     """
-    w = finite_vector(centre, "centre")
-    m = w.shape[0]
-    if not np.isclose(w.sum(), 1.0) or (w < -1e-9).any():
-        raise ValueError(f"centre: expected a preference on the simplex, got {w.tolist()}")
+    m = finite_vector(centre, "centre").shape[0]
+    w = preference_matrix([centre], "centre", m)[0]
     if not isinstance(num, int | np.integer) or num < 2:
         raise ValueError(f"num: expected an integer >= 2, got {num!r}")
     done = (
@@ -455,7 +453,7 @@ class PGMORL:
         self.warmup_iterations = max(1, round(self.config.warmup_steps / steps))
         self.update_iterations = max(1, round(self.config.update_steps / steps))
         self.policy = bench.new_policy(n)
-        self.optimizer = bench.new_optimizer(self.policy)
+        self.optimizer = make_optimizer(self.policy, bench.ppo)
         self.preferences = mo_metrics.uniform_weights(m, n)
         self.archive = ParetoArchive(m, ref_point=bench.run.ref_point)
         self.graph = OptimizationGraph(m)
@@ -532,7 +530,7 @@ class PGMORL:
         self.offspring = []
 
     def _select_tasks(self) -> None:
-        cfg, m, n = self.config, self.bench.reward_dim, self.num_tasks
+        cfg, n = self.config, self.num_tasks
         owners, prefs, predicted = [], [], []
         for i, member in enumerate(self.population):
             node = member.node
@@ -557,13 +555,12 @@ class PGMORL:
             )
         if not owners:
             return  # every direction was tried from every member: continue as we are
-        candidates, predictions = np.concatenate(prefs), np.concatenate(predicted)
+        candidates = np.concatenate(prefs)
         result = select_tasks(
             self.archive.objectives,
-            np.zeros(m),
-            lambda _base, _prefs: predictions,
+            candidates,
+            np.concatenate(predicted),
             min(n, len(owners)),
-            candidates=candidates,
             ref_point=self.archive.ref_point,
             eta=float(cfg.eta or 0.0),
             scale=None if cfg.metric_units == "raw" else "auto",
@@ -608,4 +605,7 @@ class PGMORL:
         self.graph.load_state_dict(state["graph"])
         self.population = [Member.from_state_dict(s) for s in state["population"]]
         self.offspring = [Member.from_state_dict(s) for s in state["offspring"]]
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )
