@@ -5,10 +5,14 @@ Every check raises ``ValueError`` naming the argument and saying what was expect
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+# A matrix given as rows that are each array-like ([w1, w2]); numpy's ArrayLike has no such member.
+RowsLike = ArrayLike | Sequence[ArrayLike]
 
 
 def check_reward_dim(value: Any, name: str = "reward_dim") -> int:
@@ -39,7 +43,7 @@ def finite_vector(value: ArrayLike, name: str, length: int | None = None) -> NDA
 
 
 def finite_matrix(
-    value: ArrayLike,
+    value: RowsLike,
     name: str,
     columns: int | None = None,
     rows: int | None = None,
@@ -69,7 +73,7 @@ def finite_matrix(
     return array
 
 
-def preference_matrix(value: ArrayLike, name: str, columns: int) -> NDArray[np.float64]:
+def preference_matrix(value: RowsLike, name: str, columns: int) -> NDArray[np.float64]:
     """Preferences ω, one per row: ``columns`` finite non-negative weights summing to 1.
 
     The one preference check of pgmm (task selection, the data buffer R, adaptation and the

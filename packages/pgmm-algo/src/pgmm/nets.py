@@ -46,7 +46,7 @@ _BUFFERS = ("obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_coun
 
 def _layer_shapes(name: str, sizes: Sequence[int]) -> list[tuple[str, tuple[int, ...], float]]:
     # (parameter name, per-policy shape, orthogonal gain; 0 means "zeros")
-    shapes = []
+    shapes: list[tuple[str, tuple[int, ...], float]] = []
     last = len(sizes) - 2
     for i, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
         gain = math.sqrt(2.0) if i < last else {"actor": 0.01, "critic": 1.0}[name]
@@ -94,6 +94,16 @@ class StackedPolicy(nn.Module):
     >>> policy.select([1, 1, 0]).num_policies
     3
     """
+
+    # Registered in __init__; declared here because nn.Module.__getattr__ types every
+    # registered attribute as Tensor | Module.
+    log_std: nn.Parameter
+    obs_mean: torch.Tensor
+    obs_var: torch.Tensor
+    obs_count: torch.Tensor
+    ret_mean: torch.Tensor
+    ret_var: torch.Tensor
+    ret_count: torch.Tensor
 
     def __init__(
         self,
@@ -644,15 +654,15 @@ def _forward_pairs(
 ) -> None:
     # tanh(x W + b) through the paired hidden layers, then each network's linear head;
     # writes ws.hidden, ws.mean and ws.values.
-    h = x[:, None]
+    h: np.ndarray = x[:, None]
     for (weight, bias), out in zip(pairs, ws.hidden, strict=True):
         np.matmul(h, weight, out=out)
         out += bias
         np.tanh(out, out=out)
         h = out
-    for j, ((weight, bias), out) in enumerate(((actor_head, ws.mean), (critic_head, ws.values))):
-        np.matmul(h[:, j], weight, out=out)
-        out += bias
+    for j, ((weight, bias), head) in enumerate(((actor_head, ws.mean), (critic_head, ws.values))):
+        np.matmul(h[:, j], weight, out=head)
+        head += bias
 
 
 def _backward_pairs(
@@ -689,10 +699,11 @@ def _backward_pairs(
         np.matmul(inputs.swapaxes(-1, -2), grad, out=grad_weight)
         np.matmul(ws.ones, grad, out=grad_bias)
         if i:
-            weight_t = ws.pair_t[i]
-            np.copyto(weight_t, pairs[i][0].swapaxes(-1, -2))
+            pair_t = ws.pair_t[i]
+            assert pair_t is not None  # every pair but the first has one
+            np.copyto(pair_t, pairs[i][0].swapaxes(-1, -2))
             below = ws.grad_hidden[i - 1]
-            np.matmul(grad, weight_t, out=below)
+            np.matmul(grad, pair_t, out=below)
             grad = below
 
 

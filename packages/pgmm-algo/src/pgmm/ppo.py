@@ -596,8 +596,8 @@ class _AdamStep:
 
     def _gather(self) -> tuple[list[torch.Tensor], ...] | None:
         params = self.optimizer.param_groups[0]["params"]
-        states = [self.optimizer.state.get(p) for p in params]
-        if any(p.grad is None for p in params) or not all(states):
+        states = [st for p in params if (st := self.optimizer.state.get(p))]
+        if any(p.grad is None for p in params) or len(states) < len(params):
             return None  # torch.optim initialises the state or skips the parameter
         return (
             params,

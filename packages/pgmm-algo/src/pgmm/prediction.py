@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
 from pgmm._validation import (
+    RowsLike,
     check_non_negative_int,
     check_reward_dim,
     finite_matrix,
@@ -322,9 +323,9 @@ class TaskBuffer:
 
     def extend(
         self,
-        preferences: ArrayLike,
-        base_objectives: ArrayLike,
-        adapted_objectives: ArrayLike,
+        preferences: RowsLike,
+        base_objectives: RowsLike,
+        adapted_objectives: RowsLike,
         iteration: int | ArrayLike,
     ) -> None:
         """Store ``k`` tuples at once.
@@ -418,14 +419,14 @@ class TaskBuffer:
             raise ValueError(f"data: expected version 1, got {data.get('version')!r}")
         try:
             buffer = cls(data["reward_dim"])
-            columns = [
+            preferences, base, adapted = (
                 data[key] for key in ("preferences", "base_objectives", "adapted_objectives")
-            ]
+            )
             iterations = data["iterations"]
         except KeyError as error:
             raise ValueError(f"data: missing key {error}") from None
         if len(iterations):
-            buffer.extend(*columns, iteration=iterations)
+            buffer.extend(preferences, base, adapted, iteration=iterations)
         return buffer
 
 

@@ -245,9 +245,9 @@ def select_tasks(
         return (p - ref) / factor
 
     front = units(points)
-    front = _pareto(front[(front >= 0).all(axis=1)])
+    front = _pareto(front[np.all(front >= 0, axis=1)])
     proposals = units(predicted)
-    inside = (proposals >= 0).all(axis=1)
+    inside = np.all(proposals >= 0, axis=1)
     available = np.ones(num, dtype=bool)
     current = _metric(front, eta)
 
@@ -255,7 +255,7 @@ def select_tasks(
     for _ in range(n):
         values = np.full(num, current)
         # A candidate weakly dominated by P̂ (or outside the box) leaves Q, hence O, unchanged.
-        covered = (front[None, :, :] >= proposals[:, None, :]).all(axis=2).any(axis=1)
+        covered = np.all(front[None, :, :] >= proposals[:, None, :], axis=2).any(axis=1)
         for c in np.flatnonzero(available & inside & ~covered):
             survivors = front[~(proposals[c] >= front).all(axis=1)]
             values[c] = _metric(np.concatenate([survivors, proposals[c : c + 1]]), eta)

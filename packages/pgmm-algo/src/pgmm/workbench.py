@@ -146,7 +146,9 @@ class Workbench:
         """Sample ``steps_per_task`` env steps per policy; they count toward the budget."""
         k = policy.num_policies
         if k not in self._collectors:
-            env = self._make_vector_env(k * self.ppo.num_envs)
+            copies = self.ppo.num_envs
+            assert copies is not None  # with_env_copies_for resolved it
+            env = self._make_vector_env(k * copies)
             self._collectors[k] = RolloutCollector(env, k, config=self.ppo)
         collector = self._collectors[k]
         collector.reset(seed=_seed_for(self.run.seed, 2, self.counters.rollouts))

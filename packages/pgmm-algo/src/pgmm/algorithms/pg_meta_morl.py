@@ -58,11 +58,13 @@ class PGMetaMORL:
     def __init__(self, bench: Workbench, config: PGMetaMORLConfig) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)
+        assert config.num_tasks is not None  # resolved() sets it
         self.config = config
+        self.num_tasks = config.num_tasks
         m = bench.reward_dim
         self.meta = bench.new_policy(1)
         self.meta_optimizer = make_optimizer(self.meta, bench.ppo)
-        self.preferences = mo_metrics.uniform_weights(m, config.num_tasks)
+        self.preferences = mo_metrics.uniform_weights(m, self.num_tasks)
         self.buffer = TaskBuffer(m)
         self.archive = ParetoArchive(m, ref_point=bench.run.ref_point)
         self.iteration = 0
@@ -71,7 +73,7 @@ class PGMetaMORL:
     # --- Algorithm 2 ----------------------------------------------------------------------------
     def iteration_cost(self) -> int:
         """Learning steps of one iteration: D plus the n rollouts D_i."""
-        return (1 + self.config.num_tasks) * self.bench.ppo.steps_per_task
+        return (1 + self.num_tasks) * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
         bench, cfg = self.bench, self.config
@@ -124,9 +126,9 @@ class PGMetaMORL:
         # lines 15-16: fit Δ on R and select the next n tasks (Algorithm 4), predicting from
         # the updated θ's measured F (with 'rollout', from θ before the update: no new samples)
         if not from_rollouts:
-            self.meta_objectives = measured[-1][0]
+            base = self.meta_objectives = measured[-1][0]
         started = time.perf_counter()
-        self.preferences = self._select_tasks(self.meta_objectives)
+        self.preferences = self._select_tasks(base)
         bench.counters.add_time("selection", started)
         self.iteration += 1
 
@@ -232,7 +234,7 @@ class PGMetaMORL:
             self.archive.objectives,
             candidates,
             model.predict(base, candidates),
-            cfg.num_tasks,
+            self.num_tasks,
             ref_point=self.archive.ref_point,
             eta=cfg.eta,
         )
@@ -246,7 +248,7 @@ class PGMetaMORL:
             # No candidate is predicted to improve the archive, so all tie and the greedy picks
             # would pile up on the first candidates (one corner of the simplex): spread the
             # tasks evenly instead, as at the start.
-            return mo_metrics.uniform_weights(bench.reward_dim, cfg.num_tasks)
+            return mo_metrics.uniform_weights(bench.reward_dim, self.num_tasks)
         return np.asarray(result.preferences, dtype=np.float64)
 
     # --- results and state ----------------------------------------------------------------------

@@ -292,7 +292,7 @@ def neighbourhood_weights(
     c = finite_vector(centre, "centre", points.shape[1])
     scale = np.maximum(np.abs(c), _SCALE_FLOOR)
     relative = (points - c) / scale
-    mask = (np.abs(relative) < threshold).all(axis=1)
+    mask = np.all(np.abs(relative) < threshold, axis=1)
     weights = np.exp(-0.5 * np.square(np.linalg.norm(relative, axis=1) / sigma))
     return mask, weights
 
