@@ -15,11 +15,14 @@ import dataclasses
 import difflib
 import typing
 from collections.abc import Mapping
-from typing import Any, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 from pgmm.config import field_choices, field_docs, field_types
 
-T = TypeVar("T")
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+T = TypeVar("T", bound="DataclassInstance")  # a config dataclass
 
 # `--env` is what users type; the config field is `env_id`.
 _ALIASES = {"env_id": ("--env", "--env-id")}
@@ -128,7 +131,7 @@ def config_from_mapping(cls: type[T], values: Mapping[str, Any], *, where: str) 
     Keys may be spelled with dashes (``steps-per-task``); ``where`` names the table in the
     error for an unknown key.
     """
-    known = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    known = {f.name for f in dataclasses.fields(cls)}
     kwargs = {}
     for key, value in values.items():
         name = key.replace("-", "_")

@@ -37,14 +37,14 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, TypeVar
 
 import numpy as np
 
 import mo_metrics
 from pgmm import plotting, protocol
 from pgmm.algorithms import algorithm, algorithm_label
-from pgmm.config import config_to_dict
+from pgmm.config import AlgorithmConfig, config_to_dict
 from pgmm.envs import available_cpus, env_dims
 from pgmm.executors import DONE_FILE, GridError, GridProgress, GridRun, recorded_steps, run_local
 from pgmm.runs import POLICIES_FILE, RunFolder, atomic_write_text
@@ -75,7 +75,7 @@ class BenchPlan:
     preset: str | None = None
     overrides: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     """Config values by section (``run``, ``ppo``, ``algorithm``) set for every run."""
-    algorithm_configs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    algorithm_configs: dict[str, AlgorithmConfig] = dataclasses.field(default_factory=dict)
     """Config object per algorithm name; an algorithm not listed runs with its defaults."""
     adaptation_envs: tuple[str, ...] = ()
     """Envs of Fig. 5 (``--adaptation``); empty: every env of the grid."""
@@ -381,11 +381,11 @@ def build_table(
     for env in plan.envs:
         _steps_rows(plan, stats, env, lines, csv_rows)
         for metric in ("H", "S"):
-            cells = [stats.get((env, a, metric)) for a in plan.algos]
-            if any(c is None for c in cells):
-                lines.append(f"| {env} | {metric} | " + " | ".join("—" for _ in cells) + " |")
+            cells = _complete([stats.get((env, a, metric)) for a in plan.algos])
+            if cells is None:
+                lines.append(f"| {env} | {metric} | " + " | ".join("—" for _ in plan.algos) + " |")
                 continue
-            means = [c.mean for c in cells]  # type: ignore[union-attr]
+            means = [c.mean for c in cells]
             ranks = average_ranks(means, larger_is_better=metric == "H")
             for i, r in enumerate(ranks):
                 rank_sums[metric][i] += r
@@ -395,7 +395,7 @@ def build_table(
             best = min(ranks)
             text = []
             for c, r in zip(cells, ranks, strict=True):
-                cell = f"{c.mean / scale:.2f} ± {c.std / scale:.2f} ({_rank_text(r)})"  # type: ignore[union-attr]
+                cell = f"{c.mean / scale:.2f} ± {c.std / scale:.2f} ({_rank_text(r)})"
                 text.append(f"**{cell}**" if r == best else cell)
             lines.append(f"| {env} | {metric} (×10^{exp}) | " + " | ".join(text) + " |")
             for algo, c, r in zip(plan.algos, cells, ranks, strict=True):
@@ -420,18 +420,27 @@ def _steps_rows(
     csv_rows: list[dict[str, Any]],
 ) -> None:
     """The env's row of learning + evaluation steps per algorithm (mean over seeds), if known."""
-    learning = [stats.get((env, a, "learning_steps")) for a in plan.algos]
-    evaluation = [stats.get((env, a, "eval_steps")) for a in plan.algos]
-    if any(c is None for c in learning + evaluation):
+    learning = _complete([stats.get((env, a, "learning_steps")) for a in plan.algos])
+    evaluation = _complete([stats.get((env, a, "eval_steps")) for a in plan.algos])
+    if learning is None or evaluation is None:
         return
     cells = [
-        f"{lc.mean / 1e6:.2f} + {ec.mean / 1e6:.2f}"  # type: ignore[union-attr]
+        f"{lc.mean / 1e6:.2f} + {ec.mean / 1e6:.2f}"
         for lc, ec in zip(learning, evaluation, strict=True)
     ]
     lines.append(f"| {env} | steps: learning + evaluation (×10^6) | " + " | ".join(cells) + " |")
     for metric, cells_of in (("learning_steps", learning), ("eval_steps", evaluation)):
         for algo, c in zip(plan.algos, cells_of, strict=True):
             csv_rows.append(_csv_row(env, metric, algo, c, None))
+
+
+T = TypeVar("T")
+
+
+def _complete(cells: Sequence[T | None]) -> list[T] | None:
+    """``cells`` as a list if none is missing (None), else None."""
+    present = [c for c in cells if c is not None]
+    return present if len(present) == len(cells) else None
 
 
 def _csv_row(

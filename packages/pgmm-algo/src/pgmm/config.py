@@ -16,9 +16,12 @@ import math
 import numbers
 import typing
 from dataclasses import dataclass, field
-from typing import Any, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
-T = TypeVar("T")
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+T = TypeVar("T", bound="DataclassInstance")  # a config dataclass
 
 
 def _doc(text: str) -> dict[str, str]:
@@ -210,7 +213,7 @@ def _resolve_tasks(config: T, reward_dim: int, *names: str) -> T:
     """``config`` with each ``None`` field of ``names`` set to :func:`default_num_tasks`."""
     n = default_num_tasks(reward_dim)
     values = {name: n for name in names if getattr(config, name) is None}
-    return dataclasses.replace(config, **values) if values else config  # type: ignore[type-var]
+    return dataclasses.replace(config, **values) if values else config
 
 
 def field_docs(cls: type) -> dict[str, str]:

@@ -508,16 +508,18 @@ def _rank_table(
     labels: dict[str, str],
     exponent: Callable[[Sequence[float]], int],
 ) -> str:
+    from pgmm.bench import _complete
+
     cells: dict[tuple[str, str, str], dict[str, str]] = {
         (r["env"], r["metric"], r["algo"]): r for r in rows
     }
     out = []
     for env in [*envs, "average"]:
-        learning = [cells.get((env, "learning_steps", a)) for a in algos]
-        evaluation = [cells.get((env, "eval_steps", a)) for a in algos]
-        if all(c is not None for c in learning + evaluation):
+        learning = _complete([cells.get((env, "learning_steps", a)) for a in algos])
+        evaluation = _complete([cells.get((env, "eval_steps", a)) for a in algos])
+        if learning is not None and evaluation is not None:
             tds = "".join(
-                f"<td>{float(lc['mean']) / 1e6:.3g} + {float(ec['mean']) / 1e6:.3g}</td>"  # type: ignore[index]
+                f"<td>{float(lc['mean']) / 1e6:.3g} + {float(ec['mean']) / 1e6:.3g}</td>"
                 for lc, ec in zip(learning, evaluation, strict=True)
             )
             out.append(
@@ -525,11 +527,11 @@ def _rank_table(
                 f"evaluation (×10<sup>6</sup>)</td>{tds}</tr>"
             )
         for metric in ("H", "S"):
-            row = [cells.get((env, metric, a)) for a in algos]
+            row = _complete([cells.get((env, metric, a)) for a in algos])
             if env == "average":
-                if any(c is None for c in row):
+                if row is None:
                     continue
-                ranks = [float(c["rank"]) for c in row]  # type: ignore[index]
+                ranks = [float(c["rank"]) for c in row]
                 best = min(ranks)
                 tds = "".join(
                     f'<td class="best">{r:.2f}</td>' if r == best else f"<td>{r:.2f}</td>"
@@ -539,20 +541,19 @@ def _rank_table(
                     f'<tr><td class="l">average rank</td><td class="l">{metric}</td>{tds}</tr>'
                 )
                 continue
-            if any(c is None for c in row):
+            if row is None:
                 tds = "".join("<td>—</td>" for _ in algos)
                 out.append(
                     f'<tr><td class="l">{_esc(env)}</td><td class="l">{metric}</td>{tds}</tr>'
                 )
                 continue
-            means = [float(c["mean"]) for c in row]  # type: ignore[index]
+            means = [float(c["mean"]) for c in row]
             exp = exponent(means)
             scale = 10.0**exp
-            ranks = [float(c["rank"]) for c in row]  # type: ignore[index]
+            ranks = [float(c["rank"]) for c in row]
             best = min(ranks)
             tds_list: list[str] = []
             for c, r in zip(row, ranks, strict=True):
-                assert c is not None
                 rank = str(int(r)) if r.is_integer() else f"{r:.1f}"
                 text = f"{float(c['mean']) / scale:.2f} ± {float(c['std']) / scale:.2f} ({rank})"
                 css = ' class="best"' if r == best else ""
