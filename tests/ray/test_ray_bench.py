@@ -40,6 +40,12 @@ def _ray_options(cluster: Cluster) -> list[str]:
     return ["--backend", "ray", "--address", cluster.address, "--threads", "1", "--sync-every", "0"]
 
 
+def _interruptible() -> None:
+    """Ctrl-C's default in the child: a shell starts background jobs (CI, ``nohup ... &``) with
+    SIGINT ignored, children inherit that, and Python then never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _run(command: list[str], env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, f"{command} failed:\n{done.stdout}\n{done.stderr}"
@@ -141,6 +147,7 @@ def test_an_interrupted_driver_resumes_without_redoing_finished_runs(
             env=ray_cluster.env,
             stdout=sink,
             stderr=subprocess.STDOUT,
+            preexec_fn=_interruptible,
         )
         try:
             deadline = time.monotonic() + 300
