@@ -1,281 +1,332 @@
-"""Exact 4-D hypervolume in two vectorised levels: all-pairs matrices, then small dense grids.
+"""Exact 4-D hypervolume: the HV4D sweep, vectorised with prefix bitsets and padded dense grids.
 
 Sorted by the fourth objective w, the hypervolume is the sum over points p of (ref_w - w_p)
 times p's exclusive 3-D volume against the points before it (the sweep of HV4D, Guerreiro and
 Fonseca 2017; ties in w may be swept in any order). That exclusive volume is p's box minus the
 3-D hypervolume of the limit set {max(q, p)} of the earlier points q.
 
-Level one treats every (p, q) pair at once as n x n boolean matrices over the ranks of x, y
-and z (row p, column q). An earlier q no worse than p in two coordinates cuts p's box at
-max(q_c, p_c) in the third (the *improvable box* [p, t)); with the columns sorted by q_c, the
-lowest cut is the first true entry of a row, one ``argmax``. A p whose x-cut does not exceed
-p_x is weakly dominated and adds nothing. The earlier points strictly inside [p, t) give the
-limit points that remain, read off one more matrix whose columns are sorted by x, so the limit
-set of every p comes out sorted by x.
+Level one asks, for every p at once, questions of one shape: which earlier points come before p
+(or before some bound) in the orders of x, y and z. Each answer is an intersection of prefixes
+of the four orders (w's order is the sweep's), so the n + 1 prefixes of every order are stored
+as bitsets, one uint64 word per 64 points, with the bits laid out in the order of x, y or z:
+twelve tables built by one scatter and one cumulative OR. A question is then a row gather and
+a bitwise AND of n / 64 words per point. Positions in each order are ordinal (ties broken by
+the sweep), so "before p in the order of c" is "no worse than p in c" for earlier points.
 
-Two reductions keep the limit sets small. A *face point* equals p in one coordinate c (its
-source is no worse there) and is free in the other two; it dominates every limit point no better
-in those two, which a running minimum over the x-sorted (or y-sorted) limit points finds. On
-fronts this halves the limit sets; what remains is a handful of points per set.
+- Improvable box: an earlier q no worse than p in two coordinates d and e cuts p's box at
+  max(q_c, p_c) in the third; outside the box [p, t) so cut, everything is covered. The
+  cutters in c are the prefixes of d, e and w before p, bits in c's order, so the lowest cut is
+  the lowest set bit (isolated by ``v & -v``, located by ``frexp``). A p whose cut in x does
+  not exceed p_x is weakly dominated and adds nothing.
+- Limit set: the earlier points before t in x, y and z, bits in x's order, so every set comes
+  out sorted by x when the bits are read out (only the non-zero bytes are unpacked).
+- Face pruning: a limit point whose source q' is no worse than p in c (a *face point*)
+  dominates the limit point of every q with q'_a <= q_a and q'_b <= q_b in the other two
+  coordinates, as max(., p) is monotone. With bitsets of "before p in c" and "before q in a and
+  in b" every (p, q) pair is tested at once in a few words; the strict ordinal order keeps one
+  of equal points. On fronts this halves the limit sets and leaves a handful of points each.
 
 Level two computes the 3-D hypervolume of every limit set at once on dense grids: a set of k
 points gets a k x k grid over its own sorted x and y holding the lowest z dominating each cell
-(one running minimum along x per y position), all sets laid end to end in flat arrays. A fixed
-number of numpy calls whatever the number of sets; sets too large for grids go to the general
-limit-set machinery of :mod:`mo_metrics._limit_sets`.
+(a running minimum along x), all sets padded to one size K in an (n, K, K) array (sets of very
+different sizes are padded by size class instead). Sets too large for grids go to the general
+limit-set machinery of :mod:`mo_metrics._limit_sets`. More than a few thousand points are done
+in chunks of bitset words (then face points prune only within their chunk).
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from mo_metrics._limit_sets import _set_volumes
-from mo_metrics.dominance import nondominated_mask
 
 __all__ = ["hypervolume_4d"]
 
-# Largest n x n matrix level one builds in one piece; larger sets are done in blocks of rows.
-_MATRIX_CELLS = 1 << 20
-# Level two uses dense grids while the grids of all limit sets hold at most this many cells.
+# Columns x words of one prefix table; more points are handled in chunks of words of this size.
+_TABLE_CELLS = 1 << 16
+# The grids of all limit sets hold at most this many cells; larger sets go to _set_volumes.
 _GRID_CELLS = 1 << 20
 # Drop face-dominated limit points when the grids would hold this many cells per limit point.
 _PRUNE_RATIO = 4
+# Pad all sets to the largest while that wastes at most this factor (plus _PAD_SLACK cells).
+_PAD_RATIO = 4
+_PAD_SLACK = 1 << 15
+
+_X, _Y, _Z, _W = range(4)
+# Table b * 4 + k holds the prefixes of the order of k with bits in the order of b (b < 3).
+# The cut in c: the prefixes of the two other coordinates and of w, bits in c's order.
+_CUT_TABLES = np.array([[1, 2, 3], [4, 6, 7], [8, 9, 11]])[:, :, None]
+_CUT_ORDERS = np.array([[_Y, _Z, _W], [_X, _Z, _W], [_X, _Y, _W]])
+# Columns read in level one's second pass, bits in x's order: the prefixes of x, y, z (up to
+# the cut) and w (up to p) whose intersection is the limit set, then of x, y, z up to the point.
+_SET_TABLES = np.array([0, 1, 2, 3, 0, 1, 2])[:, None]
+_SET_ORDERS = np.array([_W, _X, _Y, _Z])
+# Face points of c and the sources they can dominate: before q in the two other coordinates.
+_OTHER_A = np.array([_Y, _X, _X])
+_OTHER_B = np.array([_Z, _Z, _Y])
+_ROWS3 = np.arange(3)[:, None]
+_ROWS4 = np.arange(4)[:, None]
+_BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
+_NO_BIT = np.int64(1 << 40)  # above every position
 
 
 def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
     """Hypervolume of a 4-D minimisation set whose rows are all strictly below ``ref``."""
+    X = X.take(X[:, 3].argsort(kind="stable"), axis=0)
     n = len(X)
-    blocks = n * (n + 1) > _MATRIX_CELLS
-    if blocks:  # dominated rows cannot be found before the first block: filter them first
-        X = X[nondominated_mask(X)]
-        n = len(X)
-    X = X[np.argsort(X[:, 3], kind="stable")]
-    ranks, by_rank, values = _ranked(X[:, :3], ref[:3])
-    if not blocks:
-        level = _level_one(ranks, by_rank, 0, n)
-        if isinstance(level, np.ndarray):  # many rows are dominated: drop them, start again
-            return hypervolume_4d(X[~level], ref)
-        t, owner, source = level
-    else:
-        parts = []
-        step = max(1, _MATRIX_CELLS // (n + 1))
-        for a in range(0, n, step):
-            level = _level_one(ranks, by_rank, a, min(n, a + step), restart=False)
-            assert not isinstance(level, np.ndarray)
-            parts.append(level)
-        t = np.concatenate([part[0] for part in parts], axis=1)
-        owner = np.concatenate([part[1] for part in parts])
-        source = np.concatenate([part[2] for part in parts])
+    P = X[:, :3].T
+    order = np.empty((4, n), dtype=np.intp)
+    order[:3] = P.argsort(axis=1, kind="stable")
+    order[3] = np.arange(n)
+    position = np.empty_like(order)  # ordinal position of every point in every order
+    position.put(order + _ROWS4 * n, order[3])
+    # Sorted values of x, y and z; position n stands for ref.
+    sorted_values = np.empty((3, n + 1))
+    sorted_values[:, :n] = X.take(order[:3] * 4 + _ROWS3)
+    sorted_values[:, n] = ref[:3]
+
+    words = (n + 63) >> 6
+    step = max(1, _TABLE_CELLS // (n + 1))
+    chunks = [(w, min(words, w + step)) for w in range(0, words, step)]
+    tables = _prefix_tables(position, order, *chunks[0])
+    cut = _lowest_cuts(tables, position, chunks[0][0])
+    for w0, w1 in chunks[1:]:  # later chunks hold later positions: they only fill in gaps
+        later = _lowest_cuts(_prefix_tables(position, order, w0, w1), position, w0)
+        np.minimum(cut, later, out=cut)
+    t = sorted_values.take(cut + _ROWS3 * (n + 1))  # upper corners of the improvable boxes
+    if 4 * np.count_nonzero(t[0] <= P[0]) > n:  # many dominated rows: drop them, start again
+        return hypervolume_4d(X[t[0] > P[0]], ref)
+    extent = t - P
+    nonempty = np.logical_and.reduce(extent > 0, axis=0)
+    np.maximum(extent, 0.0, out=extent)
+    boxes = np.multiply.reduce(extent, axis=0)
+    cut[0] *= nonempty  # an empty box holds no limit set
+
+    pieces = []
+    for i, (w0, w1) in enumerate(chunks):
+        if i:
+            tables = _prefix_tables(position, order, w0, w1)
+        pieces.append(_limit_sets(tables, position, order, cut, w0, len(chunks) > 1))
+    if len(chunks) == 1:
+        owner, source = pieces[0]
+    else:  # chunk by chunk the sets come in pieces: sort by owner, keeping the order by x
+        owner = np.concatenate([piece[0] for piece in pieces])
+        by_owner = owner.argsort(kind="stable")
+        owner = owner.take(by_owner)
+        source = np.concatenate([piece[1] for piece in pieces]).take(by_owner)
     depth = ref[3] - X[:, 3]
-    coordinate = np.arange(3)[:, None]
-    # Empty boxes have t = p in some coordinate, hence no volume.
-    boxes = (values[coordinate, t] - values[coordinate, ranks]).prod(axis=0)
-    volume = float(depth @ boxes)
-    if len(owner):
-        volume -= _limit_set_volumes(ranks.astype(np.intp), t, owner, source, values, depth)
-    return volume
+    if len(owner) == 0:
+        return float(depth @ boxes)
+    size = np.bincount(owner, minlength=n)
+    cells = int(size @ size)
+    if cells > _GRID_CELLS:
+        covered = _covered_by_limit_sets(P, sorted_values, owner, source, cut)
+    else:
+        limit = np.maximum(X.take(source, axis=0), X.take(owner, axis=0))
+        covered = _grid_covered(t, owner, size, limit, cells)
+    return float(depth @ (boxes - covered))
 
 
-def _ranked(X: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Dense ranks of every column (shape (3, n); equal values share one), the rows sorted by
-    each column (3, n), and the value of each rank (3, n + 1), ``ref`` from the last distinct
-    value on, so rank n always stands for ``ref``."""
-    n, d = X.shape
-    columns = np.ascontiguousarray(X.T)
-    order = np.argsort(columns, axis=1, kind="stable")
-    ordered = np.take_along_axis(columns, order, axis=1)
-    dense = np.zeros((d, n), dtype=np.intp)
-    np.cumsum(ordered[:, 1:] != ordered[:, :-1], axis=1, out=dense[:, 1:])
-    rows = np.arange(d)[:, None]
-    ranks = np.empty((d, n), dtype=np.int16 if n < np.iinfo(np.int16).max else np.int32)
-    ranks[rows, order] = dense
-    values = np.repeat(ref[:, None], n + 1, axis=1)
-    values[rows, dense] = ordered
-    return ranks, order, values
+@lru_cache(maxsize=16)
+def _layout(n: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Index constants for tables of shape (12, n + 1, width): the flat index of word 0 of
+    column r + 1 of every table (shape (3, 4, n), for the scatter), the first column of the
+    tables of the cuts and of the limit sets, and the first bit of every word."""
+    scatter = np.arange(0, 12 * (n + 1) * width, (n + 1) * width).reshape(3, 4, 1)
+    scatter = scatter + np.arange(width, (n + 1) * width, width)
+    first_bit = 64 * np.arange(width)
+    constants = (scatter, _CUT_TABLES * (n + 1), _SET_TABLES * (n + 1), first_bit)
+    for constant in constants:
+        constant.flags.writeable = False
+    return constants
 
 
-def _level_one(
-    ranks: np.ndarray, by_rank: np.ndarray, a: int, b: int, *, restart: bool = True
-) -> tuple[np.ndarray, np.ndarray, np.ndarray] | np.ndarray:
-    """Level one for rows a..b-1 against the rows before b.
+def _prefix_tables(position: np.ndarray, order: np.ndarray, w0: int, w1: int) -> np.ndarray:
+    """Bitsets of every prefix of every order, words w0..w1-1: shape (12, n + 1, w1 - w0).
 
-    Returns the upper corners t (ranks, shape (3, b - a)) of the improvable boxes [p, t) and
-    the (owner, source) pairs of every limit set: the earlier rows strictly inside the owner's
-    box, sorted by owner and then by the source's x rank. Rows weakly dominated by an earlier
-    row get empty boxes; as sources they are kept (they only cost time), unless ``restart``
-    and more than a quarter of the rows are dominated: then only the mask of the dominated
-    rows is returned, as filtering them and starting again is cheaper.
+    Table b * 4 + k, column r, holds the first r points in the order of k (k = 3 is w, the
+    sweep), bit i standing for the point at position i in the order of b."""
+    n = position.shape[1]
+    width = w1 - w0
+    scatter = _layout(n, width)[0]
+    bit = position[:3].take(order, axis=1)  # (b, k, r): b-position of the r-th point in k's
+    if width * 64 >= n:
+        index = scatter + (bit >> 6)
+        values = _BITS.take(bit & 63)
+    else:  # a chunk: only the bits that fall in its words
+        word = (bit >> 6) - w0
+        inside = (word >= 0) & (word < width)
+        index = (scatter + word)[inside]
+        values = _BITS.take(bit[inside] & 63)
+    tables = np.zeros((12, n + 1, width), dtype=np.uint64)
+    tables.put(index, values)
+    np.bitwise_or.accumulate(tables, axis=1, out=tables)
+    return tables
+
+
+def _lowest_cuts(tables: np.ndarray, position: np.ndarray, w0: int) -> np.ndarray:
+    """Position, in the order of c, of the lowest cutter of every point in every coordinate c
+    (shape (3, n)), or n if none falls in these words."""
+    _, columns, width = tables.shape
+    n = columns - 1
+    _, cut_tables, _, first_bit = _layout(n, width)
+    rows = tables.reshape(-1, width).take(cut_tables + position[_CUT_ORDERS], axis=0)
+    cutters = rows[:, 0] & rows[:, 1]  # (c, n, words)
+    cutters &= rows[:, 2]
+    cutters = np.ascontiguousarray(cutters.transpose(0, 2, 1))  # words outermost
+    lowest = -cutters
+    lowest &= cutters  # the lowest set bit of every word, as a power of two
+    # Its index is the exponent of its (exact) conversion to float: exponent field 1023 + b
+    # for bit b, 0 for a word without bits, which is pushed above every position.
+    exponent = lowest.astype(np.float64).view(np.int64) >> 52
+    bit = (exponent == 0) * _NO_BIT
+    bit += exponent
+    bit += np.arange(64 * w0 - 1023, 64 * (w0 + width) - 1023, 64)[:, None]
+    cut = bit[:, 0]
+    for w in range(1, width):
+        np.minimum(cut, bit[:, w], out=cut)
+    np.minimum(cut, n, out=cut)
+    return cut
+
+
+def _limit_sets(
+    tables: np.ndarray,
+    position: np.ndarray,
+    order: np.ndarray,
+    cut: np.ndarray,
+    w0: int,
+    prune: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The (owner, source) pairs of the limit sets whose sources fall in these words, sorted
+    by owner and then by the source's x; face-dominated ones are dropped when ``prune`` or
+    when the sets are large."""
+    _, columns, width = tables.shape
+    n = columns - 1
+    set_tables = _layout(n, width)[2]
+    lengths = np.concatenate([cut, position[_SET_ORDERS]])
+    lengths += set_tables
+    rows = tables.reshape(-1, width).take(lengths, axis=0)  # (7, n, words)
+    members = rows[0] & rows[1]
+    members &= rows[2]
+    members &= rows[3]
+    owner, x = _set_bits(members)
+    source = order[0].take(x + 64 * w0)
+    if len(owner) == 0:
+        return owner, source
+    if not prune:
+        size = np.bincount(owner, minlength=n)
+        prune = int(size @ size) > _PRUNE_RATIO * len(owner)
+    if prune:
+        # The face points of each point in each coordinate, and the points that come before
+        # each point in the two other coordinates: one row of (c, word) per point.
+        faces = np.empty((n, 3, width), dtype=np.uint64)
+        np.bitwise_and(rows[4:].transpose(1, 0, 2), members[:, None], out=faces)
+        dominates = np.empty_like(faces)
+        for c, (a, b) in enumerate(zip(_OTHER_A, _OTHER_B, strict=True)):
+            np.bitwise_and(rows[4 + a], rows[4 + b], out=dominates[:, c])
+        hit = faces.take(owner, axis=0)
+        hit &= dominates.take(source, axis=0)
+        kept = _all_zero(hit).nonzero()[0]
+        owner = owner.take(kept)
+        source = source.take(kept)
+    return owner, source
+
+
+def _all_zero(words: np.ndarray) -> np.ndarray:
+    """Whether each row of a (rows, 3, width) uint64 array is all zero."""
+    nonzero = words != 0
+    width = nonzero.shape[2]
+    if width in (1, 2, 4, 8):  # a row's flags are three unsigned integers of width bytes
+        flags = nonzero.view(f"u{width}")
+        return (flags[:, 0] | flags[:, 1] | flags[:, 2]).reshape(-1) == 0
+    return ~np.logical_or.reduce(nonzero.reshape(len(nonzero), -1), axis=1)
+
+
+def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row and bit index of every set bit of a (rows, words) uint64 array, row-major."""
+    width = bits.shape[1]
+    flat = bits.reshape(-1)
+    full = flat.nonzero()[0]  # only the non-zero words are unpacked
+    unpacked = np.unpackbits(flat.take(full).astype("<u8").view(np.uint8), bitorder="little")
+    hit = unpacked.view(bool).nonzero()[0]
+    word = hit >> 6
+    row = (full // width).take(word)
+    bit = (full % width).take(word) * 64
+    bit += hit & 63
+    return row, bit
+
+
+def _grid_covered(
+    t: np.ndarray, owner: np.ndarray, size: np.ndarray, limit: np.ndarray, cells: int
+) -> np.ndarray:
+    """Volume of every box [p, t) covered by its limit set (``limit`` holds the values of the
+    limit points in its first three columns, sorted by owner and x), on padded grids."""
+    n = len(size)
+    start = size.cumsum()
+    start -= size
+    slot = np.arange(len(owner)) - start.take(owner)
+    K = int(size.max())
+    if n * K * K <= _PAD_RATIO * cells + _PAD_SLACK:
+        return _padded_covered(t, owner, slot, limit, K)
+    # Sets of very different sizes: one padded grid per size class [2^(e-1), 2^e).
+    covered = np.zeros(n)
+    size_class = np.frexp(size)[1]
+    local = np.empty(n, dtype=np.intp)
+    for e in np.unique(size_class[size > 0]).tolist():
+        rows = (size_class == e).nonzero()[0]
+        local[rows] = np.arange(len(rows))
+        pairs = (size_class.take(owner) == e).nonzero()[0]
+        covered[rows] = _padded_covered(
+            t[:, rows],
+            local.take(owner.take(pairs)),
+            slot.take(pairs),
+            limit.take(pairs, axis=0),
+            int(size.take(rows).max()),
+        )
+    return covered
+
+
+def _padded_covered(
+    t: np.ndarray, owner: np.ndarray, slot: np.ndarray, limit: np.ndarray, K: int
+) -> np.ndarray:
+    """Grid volumes of sets padded to K points each: slot ``slot`` of set ``owner`` holds the
+    point ``limit[:, :3]``; unused slots (and one more after the last) hold the box's upper
+    corner t, which covers nothing.
+
+    Column A of a set is the x-interval from its A-th point to the next, row B the y-interval
+    from its B-th lowest y to the next; the height covered over cell (A, B) is the running
+    maximum along A of the heights t_z - z of the points whose y is at most the row's. Slots
+    come first in every array, sets last, so each step is one call on contiguous rows.
     """
-    n = ranks.shape[1]
-    dtype = ranks.dtype
-    # Columns of the matrix for the cut in c: rows before b sorted by c, then one always-true
-    # column that stands for "no cut" (the box reaches ref in c).
-    columns = by_rank if b == n else np.stack([order[order < b] for order in by_rank])
-    sorted_columns = np.empty((4, 3, b + 1), dtype=dtype)
-    sorted_columns[:3, :, :b] = ranks[:, columns]
-    sorted_columns[3, :, :b] = columns
-    sorted_columns[:, :, b] = -1
-    lowest_rank = np.empty((3, b + 1), dtype=dtype)
-    lowest_rank[:, :b] = sorted_columns[[0, 1, 2], [0, 1, 2], :b]
-    lowest_rank[:, b] = n
-    own = ranks[:, a:b]
-    rows = np.arange(a, b, dtype=dtype)[:, None]
-    t = np.empty((3, b - a), dtype=dtype)
-    for c, d, e in ((0, 1, 2), (1, 0, 2), (2, 0, 1)):
-        earlier = np.less(sorted_columns[3, c][None, :], rows)
-        cutters = np.less_equal(sorted_columns[d, c][None, :], own[d][:, None])
-        cutters &= np.less_equal(sorted_columns[e, c][None, :], own[e][:, None])
-        cutters &= earlier
-        np.maximum(lowest_rank[c][cutters.argmax(axis=1)], own[c], out=t[c])
-        if c == 0:
-            earlier_by_x = earlier[:, :b]
-            if restart:  # an earlier row no worse in y, z and x weakly dominates p: t_x = p_x
-                dominated = t[0] == own[0]
-                if 4 * int(np.count_nonzero(dominated)) > b - a:
-                    return dominated
-    nonempty = (t > own).all(axis=0)
-    upper = np.where(nonempty, t[0], 0)  # nothing is inside an empty box
-    by_x = sorted_columns[:3, 0, :b]
-    inside = np.less(by_x[0][None, :], upper[:, None])
-    inside &= np.less(by_x[1][None, :], t[1][:, None])
-    inside &= np.less(by_x[2][None, :], t[2][:, None])
-    inside &= earlier_by_x
-    flat = np.flatnonzero(inside)
-    local = flat // b
-    return t, local + a, columns[0][flat - local * b]
+    grid = np.empty((3, K + 1, t.shape[1]))
+    grid[...] = t[:, None, :]
+    grid[:, slot, owner] = limit[:, :3].T
+    x, y, z = grid
+    y_lines = y.copy()
+    y_lines.sort(axis=0)
+    heights = (y[:K, None] <= y_lines[None, :K]) * (t[2] - z[:K])[:, None]
+    slots = list(heights)
+    for previous, current in zip(slots, slots[1:], strict=False):
+        np.maximum(current, previous, out=current)
+    areas = np.einsum("abs,as->bs", heights, x[1:] - x[:-1])
+    return np.einsum("bs,bs->s", areas, y_lines[1:] - y_lines[:-1])
 
 
-def _limit_set_volumes(
-    ranks: np.ndarray,
-    t: np.ndarray,
+def _covered_by_limit_sets(
+    P: np.ndarray,
+    sorted_values: np.ndarray,
     owner: np.ndarray,
     source: np.ndarray,
-    values: np.ndarray,
-    depth: np.ndarray,
-) -> float:
-    """Sum over the rows of depth times the 3-D hypervolume of the row's limit set; ``ranks``
-    (intp) and ``t`` have shape (3, n)."""
-    n_sets = t.shape[1]
-    n_ranks = values.shape[1]
-    of_source = ranks[:, source]
-    of_owner = ranks[:, owner]
-    limit = np.maximum(of_source, of_owner)
-    size = np.bincount(owner, minlength=n_sets)
-    by_y = None
-    if int(size @ size) > _PRUNE_RATIO * len(owner):
-        face = np.less_equal(of_source, of_owner)
-        kept, by_y = _not_face_dominated(owner, limit, face, n_ranks)
-        owner = owner[kept]
-        limit = limit[:, kept]
-        renumbered = np.full(len(face[0]), -1)
-        renumbered[kept] = np.arange(len(kept))
-        by_y = renumbered[by_y]
-        by_y = by_y[by_y >= 0]
-        size = np.bincount(owner, minlength=n_sets)
-    if int(size @ size) > _GRID_CELLS:
-        hi = list(t.astype(np.intp))
-        volumes = _set_volumes(list(limit), owner, hi, n_sets, list(values))
-        return float(depth @ volumes)
-    if by_y is None:
-        by_y = _sorted_within(owner, limit[1], n_ranks)
-    return _grid_volumes(limit, owner, size, by_y, t, values, depth)
-
-
-def _sorted_within(sets: np.ndarray, key: np.ndarray, n_ranks: int) -> np.ndarray:
-    """Stable order of the points by (set, key)."""
-    # Unique keys make the (fast, unstable) default sort stable.
-    unique = (sets.astype(np.int64) * n_ranks + key) * len(sets) + np.arange(len(sets))
-    return np.argsort(unique)
-
-
-def _not_face_dominated(
-    sets: np.ndarray, limit: np.ndarray, face: np.ndarray, n_ranks: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Indices of the limit points that no face point of the same set dominates, and the order
-    of all points by (set, y); ``limit`` and ``face`` have shape (3, n_points).
-
-    A face point f of coordinate c equals its owner p in c and is free in the other two, a and
-    b; every limit point is no better than p in c, so f dominates those no better in a and b.
-    Sorted by (set, a), a running minimum of b over the face points before each point finds
-    them (face points equal in a but after it in the order are missed, which only costs
-    time). Points come sorted by (set, x): the passes with a = x need no sort; the pass with
-    a = y uses the order by (set, y), which keeps equal points in the same relative order, so
-    of identical limit points the first always stays.
-    """
-    by_y = _sorted_within(sets, limit[1], n_ranks)
-    # Lowering each set's values below those of the sets before it segments the minima.
-    lowered = limit[1:] - sets * n_ranks
-    never = np.iinfo(lowered.dtype).max
-    dominated = np.empty(len(sets), dtype=bool)
-    dominated[0] = False
-    for c, b, order in ((2, 1, None), (1, 2, None), (0, 2, by_y)):
-        worse = lowered[b - 1] if order is None else lowered[b - 1][order]
-        best = np.where(face[c] if order is None else face[c][order], worse, never)
-        np.minimum.accumulate(best, out=best)
-        hit = np.less_equal(best[:-1], worse[1:])
-        if c == 2:
-            dominated[1:] = hit
-        elif order is None:
-            dominated[1:] |= hit
-        else:
-            dominated[order[1:][hit]] = True
-    return np.flatnonzero(~dominated), by_y
-
-
-def _grid_volumes(
-    P: np.ndarray,
-    sets: np.ndarray,
-    size: np.ndarray,
-    by_y: np.ndarray,
-    hi: np.ndarray,
-    values: np.ndarray,
-    depth: np.ndarray,
-) -> float:
-    """Sum over the sets of depth times the 3-D hypervolume of the set, on dense grids.
-
-    ``P`` holds the (intp) ranks of the points, shape (3, n_points), sorted by (set, x);
-    ``sets`` the set of each point, ``size`` the size of each set (some may be empty),
-    ``by_y`` the order of the points by (set, y), ``hi`` the upper corner of each set (ranks,
-    shape (3, n_sets)), above all of its points, and ``depth`` the weight of each set.
-
-    Set s of k points gets a k x k grid: column B (a y position) holds, at x position A, the z
-    of the point at A if its y position is at most B, else the top; a running minimum along A
-    then gives the lowest z dominating cell (A, B). The columns of all sets lie end to end, and
-    lowering each column's values below those of the columns before it keeps one minimum from
-    leaking into the next.
-    """
-    n_points = len(sets)
-    n_ranks = values.shape[1]
-    start = np.cumsum(size) - size
-    first = start[sets]
-    y_position = np.empty(n_points, dtype=np.intp)
-    y_position[by_y] = np.arange(n_points)
-    y_position -= first
-    # Widths of the x and y positions: up to the next point of the set, the last one up to hi.
-    top = hi[:, sets]
-    last = np.empty(n_points, dtype=bool)
-    last[-1] = True
-    np.not_equal(sets[1:], sets[:-1], out=last[:-1])
-    ordered = np.stack([P[0], P[1][by_y]])
-    upper = np.empty_like(ordered)
-    upper[:, :-1] = ordered[:, 1:]
-    upper = np.where(last, top[:2], upper)
-    rows = np.arange(2)[:, None]
-    width = values[rows, upper] - values[rows, ordered]
-    # Column g (one per point slot: set sets[g], y position g - first[g]) has size[sets[g]] cells.
-    length = size[sets]
-    column_start = np.cumsum(length) - length
-    n_cells = int(column_start[-1] + length[-1])
-    row = np.arange(n_cells) - np.repeat(column_start - first, length)  # global x position
-    covers = np.less_equal(y_position[row], np.repeat(np.arange(n_points) - first, length))
-    ceiling = np.repeat(top[2], length)
-    lowered = np.repeat(np.arange(n_points) * n_ranks, length)
-    lowest = np.where(covers, P[2][row], ceiling)
-    lowest -= lowered
-    np.minimum.accumulate(lowest, out=lowest)
-    lowest += lowered
-    z = values[2]
-    heights = z[ceiling] - z[lowest]
-    heights *= width[0][row]
-    areas = np.add.reduceat(heights, column_start) * width[1]
-    return float(areas @ depth[sets])
+    cut: np.ndarray,
+) -> np.ndarray:
+    """The covered volumes of :func:`_grid_covered` for sets too large for grids, by the
+    general limit-set machinery on shared ranks (equal values share the lowest position)."""
+    n = P.shape[1]
+    values = list(sorted_values)
+    rank = [np.searchsorted(v[:n], v, side="left") for v in values]  # rank of each position
+    point_rank = [np.searchsorted(v[:n], p, side="left") for v, p in zip(values, P, strict=True)]
+    limit = [np.maximum(r[source], r[owner]) for r in point_rank]
+    hi = [r[c] for r, c in zip(rank, cut, strict=True)]
+    return _set_volumes(limit, owner, hi, n, values)
