@@ -1,6 +1,6 @@
 """Time per call of mo_metrics against moocore (and pymoo when installed), in one process.
 
-Run: python benchmarks/metrics.py [--budget SECONDS] [--before SRC]
+Run: python benchmarks/metrics.py [--budget SECONDS] [--before SRC] [--only TEXT ...]
 
 Prints one table row per case with the best-of-repeats time per call and the ratio to moocore
 next to its target. Inputs are random non-dominated fronts on the positive unit sphere (a
@@ -13,7 +13,8 @@ Every result is checked against moocore before it is timed.
 ``mo_metrics`` package, for example an export of an older commit's ``packages/mo-metrics/src``)
 in a child process started by this run, and prints its ratio to moocore in a ``before`` column:
 both ratios come from the same invocation, each measured against moocore in its own process.
-Cases the older copy lacks show ``-``.
+Cases the older copy lacks show ``-``. ``--only TEXT`` keeps the cases whose name contains
+TEXT (repeatable; for example ``--only "hypervolume 4-D"``), in both processes.
 
 This is a report, not a test: numbers depend on the machine and its load.
 """
@@ -257,10 +258,12 @@ def measure(cases: list[Case], budget: float) -> dict[str, tuple[float, float, f
     return results
 
 
-def measure_before(source: str, budget: float) -> dict[str, float]:
+def measure_before(source: str, budget: float, only: list[str]) -> dict[str, float]:
     """Ratios to moocore of the mo_metrics found in ``source``, timed in a child process."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([source, os.environ.get("PYTHONPATH", "")]))
     command = [sys.executable, __file__, "--budget", str(budget), "--json"]
+    for text in only:
+        command += ["--only", text]
     output = subprocess.run(command, env=env, capture_output=True, text=True)
     if output.returncode:
         raise SystemExit(f"--before {source}: the child process failed:\n{output.stderr}")
@@ -301,15 +304,24 @@ def main() -> None:
     parser.add_argument(
         "--before", metavar="SRC", help="also time the mo_metrics package found in SRC"
     )
+    parser.add_argument(
+        "--only",
+        metavar="TEXT",
+        action="append",
+        default=[],
+        help="keep only the cases whose name contains TEXT (repeatable)",
+    )
     parser.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     cases = all_cases()
+    if args.only:
+        cases = [case for case in cases if any(text in case.name for text in args.only)]
     if args.json:  # the child process of --before
         print(json.dumps(measure(cases, args.budget)))
         return
     before = None
     if args.before:
-        before = measure_before(os.path.abspath(args.before), args.budget)
+        before = measure_before(os.path.abspath(args.before), args.budget, args.only)
     print(f"mo_metrics {mo_metrics.__version__}, moocore {moocore.__version__}")
     print_table(cases, measure(cases, args.budget), before)
     if PymooHV is not None:

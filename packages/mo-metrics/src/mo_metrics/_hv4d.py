@@ -59,33 +59,35 @@ _X, _Y, _Z, _W = range(4)
 # The cut in c: the prefixes of the two other coordinates and of w, bits in c's order.
 _CUT_TABLES = np.array([[1, 2, 3], [4, 6, 7], [8, 9, 11]])[:, :, None]
 _CUT_ORDERS = np.array([[_Y, _Z, _W], [_X, _Z, _W], [_X, _Y, _W]])
-# Columns read in level one's second pass, bits in x's order: the prefixes of x, y, z (up to
-# the cut) and w (up to p) whose intersection is the limit set, then of x, y, z up to the point.
-_SET_TABLES = np.array([0, 1, 2, 3, 0, 1, 2])[:, None]
-_SET_ORDERS = np.array([_W, _X, _Y, _Z])
-# Face points of c and the sources they can dominate: before q in the two other coordinates.
-_OTHER_A = np.array([_Y, _X, _X])
-_OTHER_B = np.array([_Z, _Z, _Y])
+# Columns read in level one's second pass, bits in x's order, for every point p: the
+# prefixes of x, y, z (up to the cut) and w (up to p) whose intersection is p's limit set;
+# then the prefixes of x, y and z up to p (its face points in each coordinate); then, for
+# the face points of c, those of the two other coordinates (the points p can dominate).
+_SET_TABLES = np.array([0, 1, 2, 3, 0, 1, 2, 1, 0, 0, 2, 2, 1])[:, None]
+_SET_ORDERS = np.array([_W, _X, _Y, _Z, _Y, _X, _X, _Z, _Z, _Y])
 _ROWS3 = np.arange(3)[:, None]
 _ROWS4 = np.arange(4)[:, None]
 _BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
-_NO_BIT = np.int64(1 << 40)  # above every position
+_NO_BIT = np.int64((1 << 62) - 1)  # -1023 & _NO_BIT is far above every position
 
 
 def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
     """Hypervolume of a 4-D minimisation set whose rows are all strictly below ``ref``."""
-    X = X.take(X[:, 3].argsort(kind="stable"), axis=0)
+    X = X.take(X[:, 3].argsort(), axis=0)  # ties in w may be swept in any order
     n = len(X)
     P = X[:, :3].T
+    # Orders of x, y and z in which equal values keep the order of the sweep. The fast
+    # unstable sort gives it whenever there are no ties.
     order = np.empty((4, n), dtype=np.intp)
-    order[:3] = P.argsort(axis=1, kind="stable")
+    order[:3] = P.argsort(axis=1)
     order[3] = np.arange(n)
-    position = np.empty_like(order)  # ordinal position of every point in every order
-    position.put(order + _ROWS4 * n, order[3])
-    # Sorted values of x, y and z; position n stands for ref.
-    sorted_values = np.empty((3, n + 1))
+    sorted_values = np.empty((3, n + 1))  # position n stands for ref
     sorted_values[:, :n] = X.take(order[:3] * 4 + _ROWS3)
     sorted_values[:, n] = ref[:3]
+    if (sorted_values[:, 1:n] == sorted_values[:, : n - 1]).any():
+        order[:3] = P.argsort(axis=1, kind="stable")
+    position = np.empty_like(order)  # ordinal position of every point in every order
+    position.put(order + _ROWS4 * n, order[3])
 
     words = (n + 63) >> 6
     step = max(1, _TABLE_CELLS // (n + 1))
@@ -172,21 +174,20 @@ def _lowest_cuts(tables: np.ndarray, position: np.ndarray, w0: int) -> np.ndarra
     _, columns, width = tables.shape
     n = columns - 1
     _, cut_tables, _, first_bit = _layout(n, width)
+    first_bit = first_bit + 64 * w0
     rows = tables.reshape(-1, width).take(cut_tables + position[_CUT_ORDERS], axis=0)
-    cutters = rows[:, 0] & rows[:, 1]  # (c, n, words)
-    cutters &= rows[:, 2]
-    cutters = np.ascontiguousarray(cutters.transpose(0, 2, 1))  # words outermost
+    cutters = np.bitwise_and.reduce(rows, axis=1)  # (c, n, words)
     lowest = -cutters
     lowest &= cutters  # the lowest set bit of every word, as a power of two
-    # Its index is the exponent of its (exact) conversion to float: exponent field 1023 + b
-    # for bit b, 0 for a word without bits, which is pushed above every position.
-    exponent = lowest.astype(np.float64).view(np.int64) >> 52
-    bit = (exponent == 0) * _NO_BIT
-    bit += exponent
-    bit += np.arange(64 * w0 - 1023, 64 * (w0 + width) - 1023, 64)[:, None]
-    cut = bit[:, 0]
+    # Its index b is the exponent of its (exact) conversion to float: the exponent field is
+    # 1023 + b, and 0 for a word without bits, which the mask sends far above every position.
+    bit = lowest.astype(np.float64).view(np.int64) >> 52
+    bit -= 1023
+    bit &= _NO_BIT
+    bit += first_bit
+    cut = bit[:, :, 0]
     for w in range(1, width):
-        np.minimum(cut, bit[:, w], out=cut)
+        np.minimum(cut, bit[:, :, w], out=cut)
     np.minimum(cut, n, out=cut)
     return cut
 
@@ -207,10 +208,8 @@ def _limit_sets(
     set_tables = _layout(n, width)[2]
     lengths = np.concatenate([cut, position[_SET_ORDERS]])
     lengths += set_tables
-    rows = tables.reshape(-1, width).take(lengths, axis=0)  # (7, n, words)
-    members = rows[0] & rows[1]
-    members &= rows[2]
-    members &= rows[3]
+    rows = tables.reshape(-1, width).take(lengths, axis=0)  # (13, n, words)
+    members = np.bitwise_and.reduce(rows[:4], axis=0)
     owner, x = _set_bits(members)
     source = order[0].take(x + 64 * w0)
     if len(owner) == 0:
@@ -219,29 +218,33 @@ def _limit_sets(
         size = np.bincount(owner, minlength=n)
         prune = int(size @ size) > _PRUNE_RATIO * len(owner)
     if prune:
-        # The face points of each point in each coordinate, and the points that come before
-        # each point in the two other coordinates: one row of (c, word) per point.
-        faces = np.empty((n, 3, width), dtype=np.uint64)
-        np.bitwise_and(rows[4:].transpose(1, 0, 2), members[:, None], out=faces)
-        dominates = np.empty_like(faces)
-        for c, (a, b) in enumerate(zip(_OTHER_A, _OTHER_B, strict=True)):
-            np.bitwise_and(rows[4 + a], rows[4 + b], out=dominates[:, c])
-        hit = faces.take(owner, axis=0)
-        hit &= dominates.take(source, axis=0)
-        kept = _all_zero(hit).nonzero()[0]
+        # Pair (p, q) is dominated when a face point of p in some coordinate c comes before q
+        # in the two other coordinates; one coordinate at a time keeps the arrays small.
+        dominated = None
+        for c in range(3):
+            faces = rows[4 + c] & members
+            hit = faces.take(owner, axis=0)
+            dominates = rows[7 + c] & rows[10 + c]
+            hit &= dominates.take(source, axis=0)
+            flags = _nonzero_rows(hit)
+            if dominated is None:
+                dominated = flags
+            else:
+                dominated |= flags
+        kept = (dominated == 0).nonzero()[0]
         owner = owner.take(kept)
         source = source.take(kept)
     return owner, source
 
 
-def _all_zero(words: np.ndarray) -> np.ndarray:
-    """Whether each row of a (rows, 3, width) uint64 array is all zero."""
+def _nonzero_rows(words: np.ndarray) -> np.ndarray:
+    """For each row of a (rows, width) uint64 array, a value that is 0 exactly when the row
+    is all zero."""
     nonzero = words != 0
-    width = nonzero.shape[2]
-    if width in (1, 2, 4, 8):  # a row's flags are three unsigned integers of width bytes
-        flags = nonzero.view(f"u{width}")
-        return (flags[:, 0] | flags[:, 1] | flags[:, 2]).reshape(-1) == 0
-    return ~np.logical_or.reduce(nonzero.reshape(len(nonzero), -1), axis=1)
+    width = nonzero.shape[1]
+    if width in (1, 2, 4, 8):  # a row's flags are one unsigned integer of width bytes
+        return nonzero.view(f"u{width}")[:, 0]
+    return np.logical_or.reduce(nonzero, axis=1)
 
 
 def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -251,11 +254,19 @@ def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     full = flat.nonzero()[0]  # only the non-zero words are unpacked
     unpacked = np.unpackbits(flat.take(full).astype("<u8").view(np.uint8), bitorder="little")
     hit = unpacked.view(bool).nonzero()[0]
-    word = hit >> 6
-    row = (full // width).take(word)
-    bit = (full % width).take(word) * 64
-    bit += hit & 63
-    return row, bit
+    index = full.take(hit >> 6)
+    bit = hit & 63
+    if width == 1:
+        return index, bit
+    if width & (width - 1) == 0:  # a power of two: shifts instead of divisions
+        shift = width.bit_length() - 1
+        row = index >> shift
+        index &= width - 1
+    else:
+        row, index = np.divmod(index, width)
+    index <<= 6
+    index += bit
+    return row, index
 
 
 def _grid_covered(
@@ -300,9 +311,12 @@ def _padded_covered(
     maximum along A of the heights t_z - z of the points whose y is at most the row's. Slots
     come first in every array, sets last, so each step is one call on contiguous rows.
     """
-    grid = np.empty((3, K + 1, t.shape[1]))
+    r = t.shape[1]
+    grid = np.empty((3, K + 1, r))
     grid[...] = t[:, None, :]
-    grid[:, slot, owner] = limit[:, :3].T
+    index = slot * r
+    index += owner
+    grid.put(index + _ROWS3 * ((K + 1) * r), limit[:, :3].T)
     x, y, z = grid
     y_lines = y.copy()
     y_lines.sort(axis=0)
