@@ -36,6 +36,7 @@ in chunks of bitset words (then face points prune only within their chunk).
 
 from __future__ import annotations
 
+import threading
 from functools import lru_cache
 
 import numpy as np
@@ -69,6 +70,26 @@ _ROWS3 = np.arange(3)[:, None]
 _ROWS4 = np.arange(4)[:, None]
 _BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
 _NO_BIT = np.int64((1 << 62) - 1)  # -1023 & _NO_BIT is far above every position
+
+
+class _Workspace(threading.local):
+    """One float buffer per thread for the grids: a fresh array of a few hundred kB in every
+    call would be mapped and page-faulted anew each time (allocations that large bypass the
+    heap), which costs more than the arithmetic on it."""
+
+    def __init__(self) -> None:
+        self.buffer = np.empty(0)
+
+    def get(self, size: int) -> np.ndarray:
+        if size > _WORKSPACE_CELLS:
+            return np.empty(size)
+        if len(self.buffer) < size:
+            self.buffer = np.empty(size)
+        return self.buffer[:size]
+
+
+_WORKSPACE_CELLS = 1 << 20  # at most 8 MB kept per thread
+_WORKSPACE = _Workspace()
 
 
 def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
@@ -320,7 +341,8 @@ def _padded_covered(
     x, y, z = grid
     y_lines = y.copy()
     y_lines.sort(axis=0)
-    heights = (y[:K, None] <= y_lines[None, :K]) * (t[2] - z[:K])[:, None]
+    heights = _WORKSPACE.get(K * K * x.shape[1]).reshape(K, K, x.shape[1])
+    np.multiply(y[:K, None] <= y_lines[None, :K], (t[2] - z[:K])[:, None], out=heights)
     slots = list(heights)
     for previous, current in zip(slots, slots[1:], strict=False):
         np.maximum(current, previous, out=current)
