@@ -49,8 +49,8 @@ __all__ = ["hypervolume_4d"]
 _TABLE_CELLS = 1 << 16
 # The grids of all limit sets hold at most this many cells; larger sets go to _set_volumes.
 _GRID_CELLS = 1 << 20
-# Drop face-dominated limit points when the grids would hold this many cells per limit point.
-_PRUNE_RATIO = 4
+# Drop face-dominated limit points when the limit sets hold this many points per set on average.
+_PRUNE_RATIO = 2
 # Pad all sets to the largest while that wastes at most this factor (plus _PAD_SLACK cells).
 _PAD_RATIO = 4
 _PAD_SLACK = 1 << 15
@@ -235,18 +235,15 @@ def _limit_sets(
     source = order[0].take(x + 64 * w0)
     if len(owner) == 0:
         return owner, source
-    if not prune:
-        size = np.bincount(owner, minlength=n)
-        prune = int(size @ size) > _PRUNE_RATIO * len(owner)
-    if prune:
+    if prune or len(owner) > _PRUNE_RATIO * n:
         # Pair (p, q) is dominated when a face point of p in some coordinate c comes before q
         # in the two other coordinates; one coordinate at a time keeps the arrays small.
+        faces = rows[4:7] & members
+        dominates = rows[7:10] & rows[10:]
         dominated = None
         for c in range(3):
-            faces = rows[4 + c] & members
-            hit = faces.take(owner, axis=0)
-            dominates = rows[7 + c] & rows[10 + c]
-            hit &= dominates.take(source, axis=0)
+            hit = faces[c].take(owner, axis=0)
+            hit &= dominates[c].take(source, axis=0)
             flags = _nonzero_rows(hit)
             if dominated is None:
                 dominated = flags
