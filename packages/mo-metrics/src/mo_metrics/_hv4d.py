@@ -240,29 +240,25 @@ def _limit_sets(
         # in the two other coordinates; one coordinate at a time keeps the arrays small.
         faces = rows[4:7] & members
         dominates = rows[7:10] & rows[10:]
-        dominated = None
-        for c in range(3):
-            hit = faces[c].take(owner, axis=0)
-            hit &= dominates[c].take(source, axis=0)
-            flags = _nonzero_rows(hit)
-            if dominated is None:
-                dominated = flags
-            else:
-                dominated |= flags
-        kept = (dominated == 0).nonzero()[0]
+        hit = faces[0].take(owner, axis=0)
+        hit &= dominates[0].take(source, axis=0)
+        for c in (1, 2):
+            more = faces[c].take(owner, axis=0)
+            more &= dominates[c].take(source, axis=0)
+            hit |= more
+        kept = _zero_rows(hit).nonzero()[0]
         owner = owner.take(kept)
         source = source.take(kept)
     return owner, source
 
 
-def _nonzero_rows(words: np.ndarray) -> np.ndarray:
-    """For each row of a (rows, width) uint64 array, a value that is 0 exactly when the row
-    is all zero."""
+def _zero_rows(words: np.ndarray) -> np.ndarray:
+    """Whether each row of a (rows, width) uint64 array is all zero."""
     nonzero = words != 0
     width = nonzero.shape[1]
     if width in (1, 2, 4, 8):  # a row's flags are one unsigned integer of width bytes
-        return nonzero.view(f"u{width}")[:, 0]
-    return np.logical_or.reduce(nonzero, axis=1)
+        return nonzero.view(f"u{width}")[:, 0] == 0
+    return ~np.logical_or.reduce(nonzero, axis=1)
 
 
 def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -270,7 +266,8 @@ def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     width = bits.shape[1]
     flat = bits.reshape(-1)
     full = flat.nonzero()[0]  # only the non-zero words are unpacked
-    unpacked = np.unpackbits(flat.take(full).astype("<u8").view(np.uint8), bitorder="little")
+    as_bytes = flat.take(full).astype("<u8", copy=False).view(np.uint8)
+    unpacked = np.unpackbits(as_bytes, bitorder="little")
     hit = unpacked.view(bool).nonzero()[0]
     index = full.take(hit >> 6)
     bit = hit & 63
