@@ -1,7 +1,8 @@
-"""The 4-D hypervolume path (all-pairs matrices, face pruning, dense grids) against moocore and a
+"""The 4-D hypervolume path (prefix bitsets, face pruning, padded grids) against moocore and a
 brute-force cell count, on the inputs that exercise each of its branches."""
 
 import itertools
+import threading
 
 import numpy as np
 import pytest
@@ -132,8 +133,8 @@ def test_one_point_above_many_others():
     check(np.concatenate([rest, corner]), np.zeros(4))
 
 
-def test_blocks_of_rows():
-    # More rows than one matrix holds: level one runs in blocks after an exact dominance filter.
+def test_a_thousand_points():
+    # 18 words of bits per point (not a power of two), a few dominated rows and duplicates.
     rng = np.random.default_rng(9)
     front = sphere_front(rng, 1100)
     points = np.concatenate([front, 0.9 * front[:50], front[:5]])
@@ -149,10 +150,48 @@ def test_limit_sets_too_large_for_grids(monkeypatch):
     check(points, np.zeros(4), expected=float(cell_count(points, np.zeros(4))))
 
 
-def test_small_blocks(monkeypatch):
-    # Blocks of a few rows each: the columns of a block stop at its last row.
-    monkeypatch.setattr(_hv4d, "_MATRIX_CELLS", 2000)
+@pytest.mark.parametrize("cells", [1, 400])
+def test_chunks_of_words(monkeypatch, cells):
+    # Tables too large for one piece are built a few words (here one or two) at a time: the
+    # cuts are merged across chunks, the limit sets come in pieces, and face points prune only
+    # the points of their own chunk.
+    monkeypatch.setattr(_hv4d, "_TABLE_CELLS", cells)
     rng = np.random.default_rng(11)
-    check(sphere_front(rng, 150), np.zeros(4))
-    points = rng.integers(0, 6, size=(90, 4)).astype(float)
+    check(sphere_front(rng, 300), np.zeros(4))
+    points = rng.integers(0, 6, size=(150, 4)).astype(float)
     check(points, np.zeros(4), expected=float(cell_count(points, np.zeros(4))))
+
+
+def test_grids_beyond_the_kept_buffer(monkeypatch):
+    # Grids larger than the per-thread buffer get an array of their own.
+    monkeypatch.setattr(_hv4d, "_WORKSPACE_CELLS", 10)
+    rng = np.random.default_rng(12)
+    check(sphere_front(rng, 200), np.zeros(4))
+
+
+def test_no_limit_sets():
+    # Equal in y and z, the points only trade x against w: every box is cut down to nothing
+    # that an earlier point could cover, and the volume is the 2-D one times the y-z square.
+    x = np.linspace(1.0, 2.0, 40)
+    points = np.column_stack([x, np.ones(40), np.ones(40), 3.0 - x])
+    expected = float(np.sum(np.diff(np.append(0.0, x)) * (3.0 - x)))
+    assert check(points, np.zeros(4)) == pytest.approx(expected, rel=1e-12)
+
+
+def test_threads_share_nothing():
+    # The grid buffer is per thread: concurrent calls give the results of sequential ones.
+    rng = np.random.default_rng(13)
+    inputs = [sphere_front(rng, n) for n in (60, 120, 200, 260)]
+    expected = [mo_metrics.hypervolume(points, ref=np.zeros(4)) for points in inputs]
+    results: dict[int, list[float]] = {}
+
+    def work(i: int) -> None:
+        results[i] = [mo_metrics.hypervolume(inputs[i], ref=np.zeros(4)) for _ in range(5)]
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(len(inputs))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for i, value in enumerate(expected):
+        assert results[i] == [value] * 5
