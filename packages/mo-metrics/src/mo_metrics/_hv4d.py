@@ -66,6 +66,7 @@ _CUT_ORDERS = np.array([[_Y, _Z, _W], [_X, _Z, _W], [_X, _Y, _W]])
 # the face points of c, those of the two other coordinates (the points p can dominate).
 _SET_TABLES = np.array([0, 1, 2, 3, 0, 1, 2, 1, 0, 0, 2, 2, 1])[:, None]
 _SET_ORDERS = np.array([_W, _X, _Y, _Z, _Y, _X, _X, _Z, _Z, _Y])
+_ROWS2 = np.arange(2)[:, None]
 _ROWS3 = np.arange(3)[:, None]
 _ROWS4 = np.arange(4)[:, None]
 _BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
@@ -148,7 +149,9 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
         covered = _covered_by_limit_sets(P, sorted_values, owner, source, cut)
     else:
         limit = np.maximum(X.take(source, axis=0), X.take(owner, axis=0))
-        covered = _grid_covered(t, owner, size, limit, cells)
+        # The limit points' positions in y (compared on the grids as small integers).
+        y = np.maximum(position[1].take(source), position[1].take(owner))
+        covered = _grid_covered(t, cut[1], sorted_values[1], owner, size, limit, y, cells)
     return float(depth @ (boxes - covered))
 
 
@@ -285,17 +288,28 @@ def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _grid_covered(
-    t: np.ndarray, owner: np.ndarray, size: np.ndarray, limit: np.ndarray, cells: int
+    t: np.ndarray,
+    t_y: np.ndarray,
+    y_values: np.ndarray,
+    owner: np.ndarray,
+    size: np.ndarray,
+    limit: np.ndarray,
+    y: np.ndarray,
+    cells: int,
 ) -> np.ndarray:
-    """Volume of every box [p, t) covered by its limit set (``limit`` holds the values of the
-    limit points in its first three columns, sorted by owner and x), on padded grids."""
+    """Volume of every box [p, t) covered by its limit set, on padded grids.
+
+    ``limit`` holds the limit points' values in its first columns (x and z are used), ``y``
+    their positions in the order of y, whose values ``y_values`` lists; ``t_y`` is the
+    position of ``t[1]``. The pairs are sorted by owner and x.
+    """
     n = len(size)
     start = size.cumsum()
     start -= size
     slot = np.arange(len(owner)) - start.take(owner)
     K = int(size.max())
     if n * K * K <= _PAD_RATIO * cells + _PAD_SLACK:
-        return _padded_covered(t, owner, slot, limit, K)
+        return _padded_covered(t, t_y, y_values, owner, slot, limit, y, K)
     # Sets of very different sizes: one padded grid per size class [2^(e-1), 2^e).
     covered = np.zeros(n)
     size_class = np.frexp(size)[1]
@@ -306,20 +320,30 @@ def _grid_covered(
         pairs = (size_class.take(owner) == e).nonzero()[0]
         covered[rows] = _padded_covered(
             t[:, rows],
+            t_y.take(rows),
+            y_values,
             local.take(owner.take(pairs)),
             slot.take(pairs),
             limit.take(pairs, axis=0),
+            y.take(pairs),
             int(size.take(rows).max()),
         )
     return covered
 
 
 def _padded_covered(
-    t: np.ndarray, owner: np.ndarray, slot: np.ndarray, limit: np.ndarray, K: int
+    t: np.ndarray,
+    t_y: np.ndarray,
+    y_values: np.ndarray,
+    owner: np.ndarray,
+    slot: np.ndarray,
+    limit: np.ndarray,
+    y: np.ndarray,
+    K: int,
 ) -> np.ndarray:
     """Grid volumes of sets padded to K points each: slot ``slot`` of set ``owner`` holds the
-    point ``limit[:, :3]``; unused slots (and one more after the last) hold the box's upper
-    corner t, which covers nothing.
+    limit point (x, z from ``limit``, the position ``y``); unused slots (and one more after the
+    last) hold the box's upper corner t, which covers nothing.
 
     Column A of a set is the x-interval from its A-th point to the next, row B the y-interval
     from its B-th lowest y to the next; the height covered over cell (A, B) is the running
@@ -327,20 +351,25 @@ def _padded_covered(
     come first in every array, sets last, so each step is one call on contiguous rows.
     """
     r = t.shape[1]
-    grid = np.empty((3, K + 1, r))
-    grid[...] = t[:, None, :]
     index = slot * r
     index += owner
-    grid.put(index + _ROWS3 * ((K + 1) * r), limit[:, :3].T)
-    x, y, z = grid
-    y_lines = y.copy()
+    grid = np.empty((2, K + 1, r))
+    grid[0] = t[0]
+    grid[1] = t[2]
+    grid.put(index + _ROWS2 * ((K + 1) * r), limit[:, 0:3:2].T)
+    x, z = grid
+    rows = np.empty((K + 1, r), dtype=np.int16 if len(y_values) < (1 << 15) else np.int32)
+    rows[...] = t_y
+    rows.put(index, y)
+    y_lines = rows.copy()
     y_lines.sort(axis=0)
-    heights = _WORKSPACE.get(K * K * x.shape[1]).reshape(K, K, x.shape[1])
-    np.multiply(y[:K, None] <= y_lines[None, :K], (t[2] - z[:K])[:, None], out=heights)
+    heights = _WORKSPACE.get(K * K * r).reshape(K, K, r)
+    np.multiply(rows[:K, None] <= y_lines[None, :K], (t[2] - z[:K])[:, None], out=heights)
     slots = list(heights)
     for previous, current in zip(slots, slots[1:], strict=False):
         np.maximum(current, previous, out=current)
     areas = np.einsum("abs,as->bs", heights, x[1:] - x[:-1])
+    y_lines = y_values.take(y_lines)
     return np.einsum("bs,bs->s", areas, y_lines[1:] - y_lines[:-1])
 
 
