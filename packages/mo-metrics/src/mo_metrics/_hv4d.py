@@ -5,39 +5,50 @@ times p's exclusive 3-D volume against the points before it (the sweep of HV4D, 
 Fonseca 2017; ties in w may be swept in any order). That exclusive volume is p's box minus the
 3-D hypervolume of the limit set {max(q, p)} of the earlier points q.
 
-Level one asks, for every p at once, questions of one shape: which earlier points come before p
-(or before some bound) in the orders of x, y and z. Each answer is an intersection of prefixes
-of the four orders (w's order is the sweep's), so the n + 1 prefixes of every order are stored
-as bitsets, one uint64 word per 64 points, with the bits laid out in the order of x, y or z:
-twelve tables built by one scatter and one cumulative OR. A question is then a row gather and
-a bitwise AND of n / 64 words per point. Positions in each order are ordinal (ties broken by
-the sweep), so "before p in the order of c" is "no worse than p in c" for earlier points.
+Level one asks, for every p at once, questions of one shape: which earlier points come before
+p (or before some bound) in the orders of x, y and z. Each answer is an intersection of
+prefixes of the four orders (w's order is the sweep's), so the n + 1 prefixes of every order
+are stored as bitsets, one uint64 word per 64 points, with the bits laid out in the order of x,
+y or z: twelve tables built by one scatter and one cumulative OR. A question is then a gather
+of table rows and a bitwise AND of n / 64 words per point, for all points in one call.
+Positions in each order are ordinal, equal values in the order of the sweep, so for an
+earlier point "before p in the order of c" is exactly "no worse than p in c".
 
 - Improvable box: an earlier q no worse than p in two coordinates d and e cuts p's box at
-  max(q_c, p_c) in the third; outside the box [p, t) so cut, everything is covered. The
-  cutters in c are the prefixes of d, e and w before p, bits in c's order, so the lowest cut is
-  the lowest set bit (isolated by ``v & -v``, located by ``frexp``). A p whose cut in x does
-  not exceed p_x is weakly dominated and adds nothing.
+  max(q_c, p_c) in the third; everything outside the box [p, t) so cut is covered. The cutters
+  in c are the prefixes of d, e and w before p with bits in c's order, so the lowest cut is
+  their lowest set bit: isolated by ``v & -v``, its index read off the exponent of its exact
+  conversion to float. A p whose cut in x does not exceed p_x is weakly dominated and adds
+  nothing; when more than a quarter of the points are, they are dropped and the sweep starts
+  again.
 - Limit set: the earlier points before t in x, y and z, bits in x's order, so every set comes
-  out sorted by x when the bits are read out (only the non-zero bytes are unpacked).
+  out sorted by x when the bits are read out (only the non-zero words are unpacked).
 - Face pruning: a limit point whose source q' is no worse than p in c (a *face point*)
   dominates the limit point of every q with q'_a <= q_a and q'_b <= q_b in the other two
-  coordinates, as max(., p) is monotone. With bitsets of "before p in c" and "before q in a and
-  in b" every (p, q) pair is tested at once in a few words; the strict ordinal order keeps one
-  of equal points. On fronts this halves the limit sets and leaves a handful of points each.
+  coordinates, as max(., p) is monotone. Bitsets of "before p in c" (within p's set) and of
+  "before q in a and in b" test every (p, q) pair at once in a few words per coordinate; the
+  strict ordinal order keeps one of equal points. On fronts this halves the limit sets and
+  leaves a handful of points in each.
 
 Level two computes the 3-D hypervolume of every limit set at once on dense grids: a set of k
-points gets a k x k grid over its own sorted x and y holding the lowest z dominating each cell
-(a running minimum along x), all sets padded to one size K in an (n, K, K) array (sets of very
-different sizes are padded by size class instead). Sets too large for grids go to the general
-limit-set machinery of :mod:`mo_metrics._limit_sets`. More than a few thousand points are done
-in chunks of bitset words (then face points prune only within their chunk).
+points gets a k x k grid over its own sorted x and y holding the largest height t_z - z
+covering each cell (a running maximum along x, one call per x-slot for all sets), every set
+padded to the size K of the largest in one (K, K, n) array, slots first and sets last so that
+each step is one call on contiguous rows (sets of very different sizes are padded by size
+class instead). The grid lives in a per-thread buffer: a fresh array of a few hundred kB in
+every call would bypass the heap and be page-faulted anew each time, which costs more than
+the arithmetic on it. Sets too large for grids go to the general limit-set machinery of
+:mod:`mo_metrics._limit_sets`. With more than a few hundred points the tables are built a
+chunk of words at a time (face points then prune only within their chunk).
+
+Everything is a fixed number of numpy calls per chunk, plus one per x-slot of the grids.
 """
 
 from __future__ import annotations
 
 import threading
 from functools import lru_cache
+from itertools import pairwise
 
 import numpy as np
 
@@ -45,8 +56,9 @@ from mo_metrics._limit_sets import _set_volumes
 
 __all__ = ["hypervolume_4d"]
 
-# Columns x words of one prefix table; more points are handled in chunks of words of this size.
-_TABLE_CELLS = 1 << 16
+# Columns x words of one prefix table (12 of them, 8 bytes a word); more points are done a
+# chunk of words at a time, keeping the tables and their gathered rows in a few hundred kB.
+_TABLE_CELLS = 1 << 12
 # The grids of all limit sets hold at most this many cells; larger sets go to _set_volumes.
 _GRID_CELLS = 1 << 20
 # Drop face-dominated limit points when the limit sets hold this many points per set on average.
@@ -365,12 +377,12 @@ def _padded_covered(
     y_lines.sort(axis=0)
     heights = _WORKSPACE.get(K * K * r).reshape(K, K, r)
     np.multiply(rows[:K, None] <= y_lines[None, :K], (t[2] - z[:K])[:, None], out=heights)
-    slots = list(heights)
-    for previous, current in zip(slots, slots[1:], strict=False):
+    for previous, current in pairwise(heights):
         np.maximum(current, previous, out=current)
     areas = np.einsum("abs,as->bs", heights, x[1:] - x[:-1])
     y_lines = y_values.take(y_lines)
-    return np.einsum("bs,bs->s", areas, y_lines[1:] - y_lines[:-1])
+    areas *= y_lines[1:] - y_lines[:-1]
+    return np.add.reduce(areas, axis=0)
 
 
 def _covered_by_limit_sets(

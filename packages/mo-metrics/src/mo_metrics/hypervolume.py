@@ -9,9 +9,10 @@ every objective are kept. The algorithm depends on the number of objectives m:
 - m >= 4, tiny sets (a full grid of at most 8000 cells): a dense grid over m-1 objectives, no
   Python loop over points.
 - m = 4 otherwise: the sweep over the fourth objective of HV4D (each point's exclusive 3-D
-  volume against the points before it), vectorised in two levels: all-pairs boolean matrices for
-  the improvable boxes and limit sets, then one dense grid per (pruned) limit set, all at once
-  (see :mod:`mo_metrics._hv4d`). O(n^2) pairs.
+  volume against the points before it), vectorised in two levels: bitsets of the prefixes of
+  the four orders give every point's improvable box and face-pruned limit set (O(n^2 / 64)
+  words), then one dense grid per limit set, all sets padded into one array
+  (see :mod:`mo_metrics._hv4d`).
 - m >= 5 otherwise: exclusive volumes against limit sets (the WFG identity), computed for all
   points of a recursion level at once in flat numpy arrays, with two cheap reductions that keep
   the limit sets of fronts tiny (see :mod:`mo_metrics._limit_sets`). O(n^2) pairs at the top
@@ -79,9 +80,9 @@ def hypervolume(
     Notes
     -----
     O(n log n) for m <= 3. For m = 4: the HV4D sweep over the fourth objective, O(n^2) pairs
-    in boolean matrices, then small dense grids. For m >= 5: exclusive volumes against limit
-    sets (the WFG identity), every point of a recursion level at once, O(n^2) pairs at the top
-    level (see the module docstring).
+    as bitsets (n / 64 words per point), then small dense grids. For m >= 5: exclusive
+    volumes against limit sets (the WFG identity), every point of a recursion level at once,
+    O(n^2) pairs at the top level (see the module docstring).
 
     Examples
     --------
