@@ -56,13 +56,15 @@ def physics_steps_per_second(
     import numpy as np
 
     import mo_mujoco_envs  # noqa: F401
-    from pgmm.envs import physics_threads
 
+    try:
+        from pgmm.envs import physics_threads
+    except ImportError:  # an older checkout (--before): its vector env's own thread default
+        thread_kwargs = {}
+    else:
+        thread_kwargs = {"num_threads": physics_threads(threads, num_envs)}
     envs = gymnasium.make_vec(
-        env_id,
-        num_envs=num_envs,
-        vectorization_mode="vector_entry_point",
-        num_threads=physics_threads(threads, num_envs),
+        env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **thread_kwargs
     )
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -82,13 +84,24 @@ def child(env_id: str, algo: str, total_steps: int, threads: int | None) -> dict
     """One training run and its physics reference, in this process."""
     from pgmm.config import PPOConfig, RunConfig
     from pgmm.envs import env_dims
-    from pgmm.trainer import Settings, algorithm_spec, train
+    from pgmm.trainer import train
+
+    try:
+        from pgmm.algorithms import config_class
+        from pgmm.settings import Settings
+    except ImportError:  # an older checkout (--before): both in pgmm.trainer
+        from pgmm.trainer import Settings, algorithm_spec
+
+        def config_class(name: str) -> type:
+            return algorithm_spec(name).config_class
 
     ppo = PPOConfig()
-    algo_config = algorithm_spec(algo).config_class()
+    threads_kwargs = {} if threads is None else {"threads": threads}
+    algo_config = config_class(algo)()
     settings = Settings(
         algo=algo,
-        run=RunConfig(env_id=env_id, total_steps=total_steps, seed=0, threads=threads),
+        # an older checkout (--before) may predate RunConfig.threads
+        run=RunConfig(env_id=env_id, total_steps=total_steps, seed=0, **threads_kwargs),
         ppo=ppo,
         algorithm=algo_config,
     )

@@ -13,7 +13,7 @@ TINY = [
     "--steps-per-task", "64", "--num-envs", "2", "--update-epochs", "1",
     "--num-minibatches", "2", "--num-tasks", "3", "--candidates", "8",
     "--augment-preferences", "2",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +22,7 @@ def trained_run(tmp_path_factory):
     code = main(
         ["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "1.024e3", "--out", str(out),
          "--quiet", *TINY]
-    )  # fmt: skip
+    )  # flags beside their values  # fmt: skip
     assert code == 0
     return out
 
@@ -40,7 +40,7 @@ def test_train_output(tmp_path, capsys):
     code = main(
         ["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "512", "--out",
          str(tmp_path / "r"), "--quiet", "--seed", "3", *TINY]
-    )  # fmt: skip
+    )  # flags beside their values  # fmt: skip
     assert code == 0
     captured = capsys.readouterr()
     assert "Pareto front" in captured.out
@@ -70,25 +70,58 @@ def test_toml_config_and_command_line_precedence(tmp_path):
     ("argv", "message"),
     [
         (["train", "--env", "mo-Hoper-v3"], "--env: unknown environment 'mo-Hoper-v3'; did you mean"),
-        (["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "0"], "total_steps: expected a positive"),
+        (["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "0"], "--total-steps: expected a positive integer, got 0"),
         (["train", "--env", "mo-ToyPointMass-v0", "--total-steps", "lots"], "--total-steps: expected a whole number"),
         (["train", "--gamma", "2"], "gamma: expected a value in"),
         (["train", "--config", "/nonexistent/run.toml"], "--config: /nonexistent/run.toml does not exist"),
         (["train", "--resume", "/nonexistent/run"], "is not a folder"),
         (["eval", "/nonexistent/run"], "is not a folder"),
     ],
-)  # fmt: skip
+)  # one case a line: argv, then the message  # fmt: skip
 def test_bad_input_is_named_before_any_work(argv, message, capsys):
     assert main(argv) == 2
     assert message in capsys.readouterr().err
 
 
+def test_errors_name_the_option_given_and_the_key_of_the_file(tmp_path, capsys):
+    toml = tmp_path / "run.toml"
+    toml.write_text('[run]\nenv_id = "mo-ToyPointMass-v0"\ntotal_steps = 0\n')
+    assert main(["train", "--config", str(toml)]) == 2
+    err = capsys.readouterr().err
+    assert "pgmm train: error: total_steps: expected a positive integer, got 0" in err
+    assert main(["train", "--config", str(toml), "--total-steps", "-3"]) == 2
+    assert "error: --total-steps: expected a positive integer, got -3" in capsys.readouterr().err
+    bench = ["bench", "--out", str(tmp_path / "b"), "--total-steps", "1e4", "--dry-run"]
+    assert main([*bench, "--envs", "mo-Nowhere-v0"]) == 2
+    assert "error: --envs: unknown environment 'mo-Nowhere-v0'" in capsys.readouterr().err
+    assert main([*bench, "--algos", "dqn"]) == 2
+    assert "error: --algos: unknown algorithm 'dqn'" in capsys.readouterr().err
+    assert main([*bench, "--total-steps", "many"]) == 2
+    assert "error: --total-steps: expected a whole number, got 'many'" in capsys.readouterr().err
+    assert main(["bench", "--out", str(tmp_path / "b"), "--dry-run"]) == 2
+    assert "error: --total-steps: required without a preset" in capsys.readouterr().err
+
+
+def test_choice_options_list_their_choices(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["train", "--objective-estimate", "guess"])
+    assert stop.value.code == 2
+    assert "invalid choice: 'guess' (choose from" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["train", "--algo", "moead", "--help"])
+    assert "--scalarisation {weighted-sum,tchebycheff}" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize(
     ("weights", "message"),
     [
-        ("0.5,0.3,0.2", "--weights: expected 2 numbers (one per objective), got 3"),
-        ("1.5,-0.5", "--weights: expected non-negative numbers"),
-        ("0.5,0.6", "--weights: expected numbers summing to 1, got sum 1.1"),
+        ("0.5,0.3,0.2", "--weights: expected 2 weights per preference (one per objective), got 3"),
+        ("1.5,-0.5", "--weights: expected non-negative weights summing to 1, got [1.5, -0.5]"),
+        (
+            "0.5,0.6",
+            "--weights: expected non-negative weights summing to 1, got [0.5, 0.6] (sum 1.1)",
+        ),
+        ("0.5,nan", "--weights: expected finite values"),
         ("a,b", "--weights: expected comma-separated numbers"),
     ],
 )
@@ -101,7 +134,7 @@ def test_adapt_from_the_meta_policy_and_from_scratch(trained_run, tmp_path, caps
     for init in ("meta", "random"):
         save = tmp_path / f"{init}.pt"
         argv = ["adapt", str(trained_run), "--weights", "0.3,0.7", "--iterations", "2",
-                "--init", init, "--save", str(save)]  # fmt: skip
+                "--init", init, "--save", str(save)]  # flags beside their values  # fmt: skip
         assert main(argv) == 0
         out = capsys.readouterr().out
         assert "objective vector:" in out
@@ -132,7 +165,7 @@ def test_envs_lists_the_seven_benchmarks(capsys):
 
 def test_train_on_a_real_env(tmp_path, capsys):
     argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "512", "--out",
-            str(tmp_path / "c"), "--quiet", *TINY]  # fmt: skip
+            str(tmp_path / "c"), "--quiet", *TINY]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "hypervolume" in out
@@ -158,7 +191,7 @@ def test_resume_keeps_the_new_budget_and_refuses_other_changes(tmp_path, capsys)
 
 def test_a_diverged_run_ends_with_a_message_not_a_traceback(tmp_path, capsys):
     argv = ["train", "--env", "mo-ToyNaN-v0", "--algo", "ra", "--total-steps", "2048",
-            "--out", str(tmp_path / "nan"), "--quiet", *TINY[:8]]  # fmt: skip
+            "--out", str(tmp_path / "nan"), "--quiet", *TINY[:8]]  # flags beside their values  # fmt: skip
     assert main(argv) == 1
     err = capsys.readouterr().err
     assert "training stopped:" in err
@@ -173,7 +206,7 @@ def test_eval_reproduces_the_archived_objectives(tmp_path, normalize, capsys):
 
     out = tmp_path / "c"
     argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "512", "--out", str(out),
-            "--quiet", normalize, *TINY]  # fmt: skip
+            "--quiet", normalize, *TINY]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     stored = json.loads((out / "archive.json").read_text())["entries"]
     again = evaluate_run(RunFolder.open(out))
@@ -192,8 +225,11 @@ def _imported_modules(*args: str) -> set[str]:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     done = subprocess.run(
         [sys.executable, "-X", "importtime", "-m", "pgmm", *args],
-        capture_output=True, text=True, env=env, check=True,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    )
     names = [line.rsplit("|", 1)[-1].strip() for line in done.stderr.splitlines()]
     return {name for name in names if name and not name.startswith("import time")}
 

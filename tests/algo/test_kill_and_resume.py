@@ -23,7 +23,7 @@ ARGS = [
     "--steps-per-task", "64", "--num-envs", "2", "--update-epochs", "1",
     "--num-minibatches", "2", "--num-tasks", "3", "--candidates", "8",
     "--augment-preferences", "2",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 
 
 def _pgmm(*argv: str) -> list[str]:
@@ -35,6 +35,7 @@ def _archive(folder):
     return [(e["objectives"], e["preference"], e["step"]) for e in record["entries"]]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs SIGKILL")
 def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path):
     whole, cut = tmp_path / "whole", tmp_path / "cut"

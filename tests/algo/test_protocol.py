@@ -14,6 +14,8 @@ from pgmm.cli import main
 from pgmm.protocol import (
     PGMORL_SETTINGS,
     PRESETS,
+    paper_table,
+    paper_table_ranks,
     pgmorl_settings,
     preset,
     protocol_table,
@@ -47,8 +49,11 @@ def test_the_table_holds_pgmorls_script_values(env_id):
         2048,
     )
     assert (s.gamma, s.eval_num, s.warm_up_iterations, s.rl_update_num) == (
-        gamma, evals, warmup, update
-    )  # fmt: skip
+        gamma,
+        evals,
+        warmup,
+        update,
+    )
     assert (s.delta_weight, s.pbuffer_num, s.pbuffer_size, s.sparsity) == (delta, pbuffers, 2, eta)
     assert s.num_weight_candidates == 7
     assert s.samples_per_task == processes * 2048
@@ -119,9 +124,9 @@ def test_presets():
     quick = preset("quick").values("mo-Hopper-v3", "pg-meta-morl")
     assert quick["run"]["total_steps"] == 800_000
     assert quick["algorithm"] == {}
-    with pytest.raises(ValueError, match="--preset: expected one of"):
+    with pytest.raises(ValueError, match=r"^preset: expected one of"):
         preset("huge")
-    with pytest.raises(ValueError, match="--env: PGMORL has no run script"):
+    with pytest.raises(ValueError, match=r"^env_id: PGMORL has no run script"):
         preset("paper").values("mo-ToyPointMass-v0", "ra")
 
 
@@ -149,7 +154,7 @@ def test_dry_run_prints_the_resolved_config_and_writes_nothing(capsys, tmp_path,
     small = _dry_run(
         capsys, "--env", "mo-Hopper-v3", "--preset", "paper", "--num-tasks", "10",
         "--total-steps", "1e6", "--algo", "ra",
-    )  # fmt: skip
+    )  # flags beside their values  # fmt: skip
     assert (small["algo"], small["algorithm"]["num_tasks"]) == ("ra", 10)
     assert small["run"]["total_steps"] == 1_000_000
     assert small["ppo"]["steps_per_task"] == 8192
@@ -178,7 +183,7 @@ def test_the_dry_run_json_is_what_the_run_folder_records(capsys, tmp_path):
 
 def test_contact_forces_off_is_refused_by_envs_without_them(capsys):
     assert main(["train", "--env", "mo-Ant-v2", "--no-contact-forces", "--dry-run"]) == 2
-    assert "contact_forces: mo-Ant-v2 has no contact forces" in capsys.readouterr().err
+    assert "error: --no-contact-forces: mo-Ant-v2 has no contact forces" in capsys.readouterr().err
 
 
 def test_the_root_readme_shows_the_current_table():
@@ -186,3 +191,27 @@ def test_the_root_readme_shows_the_current_table():
 
     readme = Path(__file__).resolve().parents[2] / "README.md"
     assert protocol_table() in readme.read_text(encoding="utf-8")
+    assert paper_table() in readme.read_text(encoding="utf-8")
+
+
+# The ranks printed in the paper's Table I (RA, MOEA/D, Meta-MORL, OURS), typed in apart from
+# the values in pgmm.protocol.PAPER_TABLE_I: the values must reproduce them.
+PAPER_PRINTED_RANKS = {
+    "mo-HalfCheetah-v2": ([3, 2, 4, 1], [4, 3, 1, 2]),
+    "mo-Hopper-v2": ([1, 2, 4, 3], [4, 2, 3, 1]),
+    "mo-Swimmer-v2": ([1, 3, 4, 2], [4, 1, 3, 2]),
+    "mo-Walker2d-v2": ([3, 1, 4, 2], [2, 3, 4, 1]),
+    "mo-Ant-v2": ([3, 2, 4, 1], [4, 3, 2, 1]),
+    "mo-Humanoid-v2": ([3, 2, 4, 1], [4, 3, 2, 1]),
+    "mo-Hopper-v3": ([3, 2, 4, 1], [2, 1, 4, 3]),
+}
+
+
+def test_the_paper_table_values_give_the_ranks_the_paper_prints():
+    assert paper_table_ranks() == PAPER_PRINTED_RANKS
+    table = paper_table()
+    assert "| mo-Humanoid-v2 | H (×10^7) | 3.29 (3) | 4.25 (2) | 2.11 (4) | **4.51 (1)** |" in table
+    # The paper prints average H ranks 2.43, 2.14, 4, 1.57; its own per-environment ranks give
+    # 2.00 for MOEA/D (2+2+3+1+2+2+2 = 14 over 7), which the README notes.
+    assert "| Average rank | H | 2.43 | 2.00 | 4.00 | 1.57 |" in table
+    assert "| Average rank | S | 3.43 | 2.29 | 2.71 | 1.57 |" in table

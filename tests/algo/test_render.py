@@ -23,7 +23,7 @@ from pgmm.runs import RunFolder
 TINY_RA = [
     "--algo", "ra", "--num-tasks", "6", "--steps-per-task", "64", "--num-envs", "2",
     "--update-epochs", "1", "--num-minibatches", "2", "--no-tensorboard",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,7 @@ def cheetah_run(tmp_path_factory):
     """A real mo-HalfCheetah-v2 run folder with a few archived policies."""
     out = tmp_path_factory.mktemp("render") / "run"
     argv = ["train", "--env", "mo-HalfCheetah-v2", "--total-steps", "768", "--out", str(out),
-            "--quiet", *TINY_RA]  # fmt: skip
+            "--quiet", *TINY_RA]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     return out
 
@@ -88,11 +88,13 @@ def test_choose_by_id_by_nearest_preference_or_spread():
     assert choose_policies(archive, count=2) == [0, 2]
     with pytest.raises(ValueError, match=r"policy: expected ids of archived policies"):
         choose_policies(archive, ids=[99])
-    with pytest.raises(ValueError, match="not both"):
+    with pytest.raises(ValueError, match="got both"):
         choose_policies(archive, ids=[ids[0]], weights=[[0.5, 0.5]])
-    with pytest.raises(ValueError, match="weights: expected non-negative rows summing to 1"):
+    with pytest.raises(ValueError, match="weights: expected non-negative weights summing to 1"):
         choose_policies(archive, weights=[[0.5, 0.6]])
-    with pytest.raises(ValueError, match="archive is empty"):
+    with pytest.raises(ValueError, match=r"in every row, got row 1: \[0.5, 0.6\] \(sum 1.1\)"):
+        choose_policies(archive, weights=[[0.5, 0.5], [0.5, 0.6]])
+    with pytest.raises(ValueError, match="got an empty archive"):
         choose_policies(ParetoArchive(2))
 
 
@@ -184,7 +186,7 @@ def test_mp4_has_the_frames_and_a_macroblock_aligned_size(cheetah_run, tmp_path)
 def test_cli_render(cheetah_run, tmp_path, capsys):
     out = tmp_path / "cli.gif"
     argv = ["render", str(cheetah_run), "--count", "2", "--size", "40x30", "--max-steps", "6",
-            "--every", "3", "--out", str(out)]  # fmt: skip
+            "--every", "3", "--out", str(out)]  # flags beside their values  # fmt: skip
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert f"wrote {out} (3 frames" in text
@@ -198,7 +200,7 @@ def test_cli_render(cheetah_run, tmp_path, capsys):
         (["--out", "x.avi"], "out: expected a .mp4 or .gif file, got 'x.avi'"),
         (["--out", "x.gif", "--policy", "9999"], "policy: expected ids of archived policies"),
         (["--out", "x.gif", "--policy", "a"], "--policy: expected comma-separated ids"),
-        (["--out", "x.gif", "--weights", "0.5,0.6"], "--weights: expected numbers summing to 1"),
+        (["--out", "x.gif", "--weights", "0.5,0.6"], "--weights: expected non-negative weights"),
         (["--out", "x.gif", "--size", "10"], "--size: expected WIDTHxHEIGHT"),
         (["--out", "x.gif", "--episodes", "0"], "--episodes: expected a positive number"),
         (["--out", "x.gif", "--layout", "sequence", "--every", "0"], "every: expected a pos"),

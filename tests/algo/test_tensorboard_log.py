@@ -4,6 +4,7 @@ in the algo environment only)."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -14,7 +15,7 @@ from pgmm.tensorboard_log import resolve_log_dir, scalar_tag
 TOY = [
     "--env", "mo-ToyPointMass-v0", "--algo", "ra", "--num-tasks", "3", "--steps-per-task", "64",
     "--num-envs", "2", "--update-epochs", "1", "--num-minibatches", "2", "--quiet",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 
 
 def test_where_the_logs_go():
@@ -25,11 +26,11 @@ def test_where_the_logs_go():
     assert resolve_log_dir(False, run, installed=True) is None
     assert resolve_log_dir(True, run, installed=True) == run / "tensorboard"
     assert resolve_log_dir("tb/x", run, installed=True) == Path("tb/x")
-    with pytest.raises(ValueError, match=r"--tensorboard: the tensorboard package is not inst"):
+    with pytest.raises(ValueError, match=r"^tensorboard: the tensorboard package is not inst"):
         resolve_log_dir(True, run, installed=False)
-    with pytest.raises(ValueError, match="--tensorboard: the tensorboard package is not inst"):
+    with pytest.raises(ValueError, match=r"^tensorboard: the tensorboard package is not inst"):
         resolve_log_dir("tb/x", run, installed=False)
-    with pytest.raises(ValueError, match="--tensorboard: needs a run folder"):
+    with pytest.raises(ValueError, match=r"^tensorboard: True logs into the run folder"):
         resolve_log_dir(True, None, installed=True)
 
 
@@ -79,11 +80,12 @@ def test_on_by_default_into_the_run_folder(tmp_path):
 
 def test_an_explicit_folder_and_a_resumed_run_log_each_iteration_once(tmp_path):
     pytest.importorskip("tensorboard")
-    from pgmm.trainer import Settings, replace_total_steps, train
+    from pgmm.settings import Settings
+    from pgmm.trainer import train
 
     run, board = tmp_path / "run", tmp_path / "tb"
     assert main(["train", *TOY, "--total-steps", "384", "--out", str(run),
-                 "--tensorboard", str(board)]) == 0  # fmt: skip
+                 "--tensorboard", str(board)]) == 0  # flags beside their values  # fmt: skip
     assert not (run / "tensorboard").exists()
     first = _metrics(run)
     # as if a killed process had logged an iteration its checkpoint never got
@@ -95,7 +97,10 @@ def test_an_explicit_folder_and_a_resumed_run_log_each_iteration_once(tmp_path):
     # a larger budget, resumed: the history is written again under a purge of the old files
     from pgmm.runs import RunFolder
 
-    settings = replace_total_steps(Settings.from_dict(RunFolder.open(run).config()), 1152)
+    settings = Settings.from_dict(RunFolder.open(run).config())
+    settings = dataclasses.replace(
+        settings, run=dataclasses.replace(settings.run, total_steps=1152)
+    )
     train(settings, run, resume=True, progress="none", tensorboard=board)
     rows = _metrics(run)
     assert len(rows) > len(first)

@@ -19,8 +19,10 @@ from pgmm.config import (
     RAConfig,
     RunConfig,
 )
+from pgmm.ppo import make_batch
 from pgmm.runs import RunFolder
-from pgmm.trainer import Settings, train
+from pgmm.settings import Settings
+from pgmm.trainer import train
 from pgmm.workbench import TrainingDivergedError
 
 TINY_PPO = PPOConfig(steps_per_task=64, num_envs=2, update_epochs=2, num_minibatches=2)
@@ -75,7 +77,7 @@ def test_pg_meta_morl_iteration_cost_is_d_plus_n_rollouts():
 
 
 def test_budget_smaller_than_one_iteration_is_refused():
-    with pytest.raises(ValueError, match="--total-steps: 100 is less than one iteration"):
+    with pytest.raises(ValueError, match=r"^total_steps: 100 is less than one iteration"):
         train(settings("ra", total_steps=100), None, progress="none")
 
 
@@ -210,16 +212,24 @@ def test_objective_estimate_from_rollouts():
     )
     measured = train(rollout_settings, None, progress="none")
     evaluated = train(
-        Settings(base.algo, RunConfig(env_id=base.run.env_id, total_steps=1536),
-                 rollout_settings.ppo, base.algorithm),
-        None, progress="none",
-    )  # fmt: skip
+        Settings(
+            base.algo,
+            RunConfig(env_id=base.run.env_id, total_steps=1536),
+            rollout_settings.ppo,
+            base.algorithm,
+        ),
+        None,
+        progress="none",
+    )
     assert_valid_archive(measured.archive)
     # the meta-policy and the adapted policies are measured from their own rollouts
     assert measured.eval_steps < evaluated.eval_steps
     with pytest.raises(ValueError, match="'rollout' is supported by pg-meta-morl only"):
-        train(Settings("ra", rollout_settings.run, TINY_PPO, RAConfig(num_tasks=3)), None,
-              progress="none")  # fmt: skip
+        train(
+            Settings("ra", rollout_settings.run, TINY_PPO, RAConfig(num_tasks=3)),
+            None,
+            progress="none",
+        )
 
 
 def test_augment_estimate_evaluate_measures_every_augmented_policy():
@@ -236,9 +246,13 @@ def test_augment_estimate_evaluate_measures_every_augmented_policy():
 
 
 def test_meta_morl_refuses_a_budget_without_room_for_its_meta_phase():
-    s = Settings("meta-morl", RunConfig(env_id="mo-ToyPointMass-v0", total_steps=300), TINY_PPO,
-                 MetaMORLConfig(num_tasks=3, finetune_tasks=3, finetune_fraction=0.5))  # fmt: skip
-    with pytest.raises(ValueError, match="meta phase of meta-morl"):
+    s = Settings(
+        "meta-morl",
+        RunConfig(env_id="mo-ToyPointMass-v0", total_steps=300),
+        TINY_PPO,
+        MetaMORLConfig(num_tasks=3, finetune_tasks=3, finetune_fraction=0.5),
+    )
+    with pytest.raises(ValueError, match=r"^total_steps: the meta phase of meta-morl"):
         train(s, None, progress="none")
 
 
@@ -272,7 +286,8 @@ def test_surrogate_improvement_is_zero_for_an_unchanged_policy():
     rollout = bench.collect(parent, where="test")
     parents = np.array([0, 0, 1])
     copies = parent.select(parents.tolist())
-    batch = bench.batch(rollout.select(parents.tolist()), copies, np.full((3, 2), 0.5))
+    prefs = np.full((3, 2), 0.5)
+    batch = make_batch(rollout.select(parents.tolist()), copies, prefs, config=bench.ppo)
     advantages = bench.objective_advantages(rollout, parent)[parents]
     delta = algo._surrogate_improvement(copies, batch, advantages, rollout, parents)
     assert delta.shape == (3, 2)

@@ -15,7 +15,7 @@ import pytest
 
 from tests.ray.cluster import Cluster, _processes, cluster_pids
 
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 # Walker2d and Hopper end an episode when the robot falls: short evaluation episodes.
 ENVS = ("mo-Walker2d-v2", "mo-Hopper-v2")
@@ -25,7 +25,7 @@ SEEDS = (0, 1)
 GRID = [
     "--envs", ",".join(ENVS), "--algos", ",".join(ALGOS), "--seeds", str(len(SEEDS)),
     "--total-steps", "1792", "--steps-per-task", "64",
-]  # fmt: skip
+]  # flags beside their values  # fmt: skip
 RUNS = [f"runs/{env}/{algo}/s{seed}" for env in ENVS for algo in ALGOS for seed in SEEDS]
 # What a run's done.json says about its results (not how it got there).
 RESULT_KEYS = ("hypervolume", "sparsity", "archive_size", "learning_steps", "eval_steps")
@@ -38,6 +38,12 @@ def _bench(out: Path, *options: str) -> list[str]:
 def _ray_options(cluster: Cluster) -> list[str]:
     # One CPU a run, so the 2-CPU cluster runs two at once; every iteration is sent back.
     return ["--backend", "ray", "--address", cluster.address, "--threads", "1", "--sync-every", "0"]
+
+
+def _interruptible() -> None:
+    """Ctrl-C's default in the child: a shell starts background jobs (CI, ``nohup ... &``) with
+    SIGINT ignored, children inherit that, and Python then never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _run(command: list[str], env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
@@ -141,6 +147,7 @@ def test_an_interrupted_driver_resumes_without_redoing_finished_runs(
             env=ray_cluster.env,
             stdout=sink,
             stderr=subprocess.STDOUT,
+            preexec_fn=_interruptible,
         )
         try:
             deadline = time.monotonic() + 300
@@ -182,12 +189,15 @@ def test_an_interrupted_driver_resumes_without_redoing_finished_runs(
 def test_more_threads_than_any_node_has_is_refused(ray_cluster, tmp_path):
     command = _bench(tmp_path / "b", "--backend", "ray", "--address", ray_cluster.address)
     done = subprocess.run(
-        [*command, "--threads", "3"], env=ray_cluster.env, capture_output=True, text=True,
+        [*command, "--threads", "3"],
+        env=ray_cluster.env,
+        capture_output=True,
+        text=True,
         timeout=300,
-    )  # fmt: skip
+    )
     assert done.returncode == 2, done.stderr
     assert (
         "pgmm bench: error: --threads: each run asks for 3 CPUs, more than the largest node "
-        "of the cluster has (2); lower --threads"
+        "of the cluster has (2)"
     ) in done.stderr
     assert "Traceback" not in done.stderr

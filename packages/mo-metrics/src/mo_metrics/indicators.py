@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from mo_metrics._validation import (
+    FloatArray,
     as_maximise,
     as_nonempty_points,
     as_points,
@@ -425,8 +426,8 @@ def _check_positive(arr: np.ndarray, name: str) -> None:
     if len(bad):
         row, col = (int(i) for i in bad[0])
         raise ValueError(
-            f"{name} must contain only values > 0 (the multiplicative epsilon compares ratios);"
-            f" found {arr[row, col]} at index ({row}, {col})"
+            f"{name}: expected values > 0 (the multiplicative epsilon compares ratios),"
+            f" got {arr[row, col]} at index ({row}, {col})"
         )
 
 
@@ -474,6 +475,8 @@ def _nearest(
     return nearest
 
 
-def _best_utilities(F: np.ndarray, W: np.ndarray) -> np.ndarray:
+def _best_utilities(F: FloatArray, W: FloatArray) -> FloatArray:
     """Best linear utility in ``F`` for every weight row of ``W``."""
-    return (W @ F.T).max(axis=1)
+    # numpy's stubs type a reduction along an axis as Any; the dtype is float64 here.
+    best: FloatArray = (W @ F.T).max(axis=1)
+    return best

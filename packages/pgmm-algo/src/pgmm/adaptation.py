@@ -19,13 +19,15 @@ from typing import Any
 
 import numpy as np
 
-from pgmm.algorithms.common import restore_archive
+from pgmm._validation import preference_matrix
 from pgmm.archive import ArchiveEntry, ParetoArchive
 from pgmm.config import PPOConfig, RunConfig
 from pgmm.envs import env_dims
 from pgmm.nets import StackedPolicy
+from pgmm.ppo import make_optimizer
 from pgmm.runs import RunFolder, RunFolderError
-from pgmm.workbench import Workbench
+from pgmm.settings import Settings
+from pgmm.workbench import Workbench, torch_threads
 
 
 @dataclass
@@ -41,18 +43,6 @@ class AdaptationResult:
     policy_states: list[dict[str, Any]]
     learning_steps: int
     eval_steps: int
-
-
-def _check_preferences(preferences: Any, reward_dim: int) -> np.ndarray:
-    prefs = np.asarray(preferences, dtype=np.float64)
-    if prefs.ndim != 2 or prefs.shape[1] != reward_dim:
-        raise ValueError(f"preferences: expected shape (K, {reward_dim}), got {prefs.shape}")
-    if not np.all(np.isfinite(prefs)) or np.any(prefs < 0):
-        raise ValueError("preferences: expected non-negative finite weights")
-    sums = prefs.sum(axis=1)
-    if np.any(np.abs(sums - 1.0) > 1e-6):
-        raise ValueError(f"preferences: expected each row to sum to 1, got sums {sums.tolist()}")
-    return prefs
 
 
 def adapt(
@@ -87,11 +77,12 @@ def adapt(
         As in :class:`~pgmm.config.RunConfig`: how F(π) is measured and what the env observes.
     threads
         Physics threads of the vector envs (default: the CPUs available, up to the copies).
+        Torch uses ``ppo.torch_threads`` while adapting (:func:`~pgmm.workbench.torch_threads`).
     """
     if iterations <= 0:
         raise ValueError(f"iterations: expected a positive number, got {iterations}")
     ppo = dataclasses.replace(PPOConfig() if ppo is None else ppo, lr_decay=False)
-    prefs = _check_preferences(preferences, env_dims(env_id).reward_dim)
+    prefs = preference_matrix(preferences, "preferences", env_dims(env_id).reward_dim)
     k = prefs.shape[0]
     run = RunConfig(
         env_id=env_id,
@@ -101,35 +92,30 @@ def adapt(
         threads=threads,
         contact_forces=contact_forces,
     )
-    bench = Workbench(run, ppo)
-    try:
-        if initial_state is None:
-            policy = bench.new_policy(k)
-        else:
-            policy = StackedPolicy.from_states(
-                [initial_state] * k, normalize_obs=ppo.normalize_obs, obs_clip=ppo.obs_clip
+    with torch_threads(ppo.torch_threads):
+        bench = Workbench(run, ppo)
+        try:
+            if initial_state is None:
+                policy = bench.new_policy(k)
+            else:
+                policy = StackedPolicy.from_states(
+                    [initial_state] * k, normalize_obs=ppo.normalize_obs, obs_clip=ppo.obs_clip
+                )
+            optimizer = make_optimizer(policy, bench.ppo)
+            history = [bench.evaluate(policy)]
+            for i in range(iterations):
+                bench.ppo_iteration(policy, optimizer, prefs, where=f"adaptation iteration {i + 1}")
+                history.append(bench.evaluate(policy))
+            return AdaptationResult(
+                preferences=prefs,
+                objectives=history[-1],
+                history=np.stack(history),
+                policy_states=[policy.policy_state(j) for j in range(k)],
+                learning_steps=bench.counters.learning_steps,
+                eval_steps=bench.counters.eval_steps,
             )
-        optimizer = bench.new_optimizer(policy)
-        history = [bench.evaluate(policy)]
-        for i in range(iterations):
-            bench.ppo_iteration(policy, optimizer, prefs, where=f"adaptation iteration {i + 1}")
-            history.append(bench.evaluate(policy))
-        return AdaptationResult(
-            preferences=prefs,
-            objectives=history[-1],
-            history=np.stack(history),
-            policy_states=[policy.policy_state(j) for j in range(k)],
-            learning_steps=bench.counters.learning_steps,
-            eval_steps=bench.counters.eval_steps,
-        )
-    finally:
-        bench.close()
-
-
-def _run_settings(run: RunFolder) -> Any:
-    from pgmm.trainer import Settings
-
-    return Settings.from_dict(run.config())
+        finally:
+            bench.close()
 
 
 def adapt_run(
@@ -142,7 +128,7 @@ def adapt_run(
     threads: int | None = None,
 ) -> AdaptationResult:
     """:func:`adapt` from a run folder's meta-policy (``init='meta'``) or from scratch."""
-    settings = _run_settings(run)
+    settings = Settings.from_dict(run.config())
     if init not in ("meta", "random"):
         raise ValueError(f"init: expected 'meta' or 'random', got {init!r}")
     state = None
@@ -168,24 +154,25 @@ def adapt_run(
 
 def evaluate_run(run: RunFolder, *, episodes: int = 1, seed: int = 0) -> ParetoArchive:
     """Re-measure every archived policy of a run; returns the archive of the new measurements."""
-    settings = _run_settings(run)
+    settings = Settings.from_dict(run.config())
     record = run.load_archive()
     states = run.load_policies().get("archive", [])
-    archive = restore_archive(record, states)
+    archive = ParetoArchive.from_json_dict(record, policy_states=states)
     fresh = ParetoArchive(archive.reward_dim, ref_point=archive.ref_point)
     if len(archive) == 0:
         return fresh
     config = dataclasses.replace(settings.run, eval_episodes=episodes, seed=seed)
-    bench = Workbench(config, settings.ppo)
-    try:
-        policy = StackedPolicy.from_states(
-            [e.policy_state for e in archive.entries],
-            normalize_obs=settings.ppo.normalize_obs,
-            obs_clip=settings.ppo.obs_clip,
-        )
-        objectives = bench.evaluate(policy)
-    finally:
-        bench.close()
+    with torch_threads(settings.ppo.torch_threads):
+        bench = Workbench(config, settings.ppo)
+        try:
+            policy = StackedPolicy.from_states(
+                [e.policy_state for e in archive.entries],
+                normalize_obs=settings.ppo.normalize_obs,
+                obs_clip=settings.ppo.obs_clip,
+            )
+            objectives = bench.evaluate(policy)
+        finally:
+            bench.close()
     fresh.add(
         [
             ArchiveEntry(

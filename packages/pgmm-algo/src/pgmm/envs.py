@@ -5,9 +5,11 @@ from __future__ import annotations
 import difflib
 import os
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium
 import numpy as np
+from gymnasium.vector import VectorEnv
 
 import mo_mujoco_envs  # noqa: F401  (registers the mo-* ids)
 
@@ -21,8 +23,8 @@ def trainable_env_ids() -> list[str]:
     )
 
 
-def check_env_id(env_id: str) -> None:
-    """Raise ``ValueError`` naming ``--env`` if pgmm cannot train on ``env_id``; suggest ids."""
+def check_env_id(env_id: str, *, argument: str = "env_id") -> None:
+    """Raise ``ValueError`` naming ``argument`` if pgmm cannot train on ``env_id``; suggest ids."""
     known = trainable_env_ids()
     spec = gymnasium.registry.get(env_id)
     if spec is not None and spec.vector_entry_point is not None:
@@ -31,10 +33,32 @@ def check_env_id(env_id: str) -> None:
     hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     if spec is not None:
         raise ValueError(
-            f"--env: {env_id!r} has no batched vector entry point, which pgmm needs{hint} "
+            f"{argument}: {env_id!r} has no batched vector entry point, which pgmm needs{hint} "
             "(`pgmm envs` lists the ones it can train on)"
         )
-    raise ValueError(f"--env: unknown environment {env_id!r}{hint} (`pgmm envs` lists them)")
+    raise ValueError(f"{argument}: unknown environment {env_id!r}{hint} (`pgmm envs` lists them)")
+
+
+def vector_reward_dim(env: VectorEnv) -> int:
+    """Objectives of a multi-objective vector env: its ``reward_dim`` (as mo_mujoco_envs' and
+    MO-Gymnasium's envs have), else the length of its ``single_reward_space``."""
+    reward_dim = getattr(env, "reward_dim", None)
+    if reward_dim is None:
+        space = getattr(env, "single_reward_space", None)
+        if space is None:
+            raise ValueError(
+                "env: expected a multi-objective vector env (with reward_dim or "
+                f"single_reward_space), got {type(env).__name__}"
+            )
+        reward_dim = space.shape[0]
+    return int(reward_dim)
+
+
+def space_size(space: gymnasium.Space[Any], name: str) -> int:
+    """Number of values in one element of ``space`` (the product of its shape)."""
+    if space.shape is None:
+        raise ValueError(f"{name}: expected a space with a shape, got {space!r}")
+    return int(np.prod(space.shape))
 
 
 @dataclass(frozen=True)
@@ -53,13 +77,14 @@ def env_dims(env_id: str) -> EnvDims:
     check_env_id(env_id)
     env = gymnasium.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
     try:
-        m = int(env.reward_dim)
+        m = vector_reward_dim(env)
         robot = getattr(env, "env_class", None)  # our MuJoCo envs name their objectives
-        names = tuple(robot.reward_names()) if hasattr(robot, "reward_names") else ()
+        reward_names = getattr(robot, "reward_names", None)
+        names = tuple(reward_names()) if reward_names is not None else ()
         return EnvDims(
-            obs_dim=int(np.prod(env.single_observation_space.shape)),
-            act_dim=int(np.prod(env.single_action_space.shape)),
-            reward_dim=int(env.reward_dim),
+            obs_dim=space_size(env.single_observation_space, "observation space"),
+            act_dim=space_size(env.single_action_space, "action space"),
+            reward_dim=m,
             max_episode_steps=gymnasium.registry[env_id].max_episode_steps,
             objective_names=names if len(names) == m else tuple(f"F{i + 1}" for i in range(m)),
         )
@@ -87,27 +112,3 @@ def physics_threads(threads: int | None, copies: int) -> int:
     """
     wanted = available_cpus() if threads is None else threads
     return max(1, min(wanted, copies))
-
-
-def reward_dim_of(env_id: str) -> int:
-    """Number of objectives of ``env_id``."""
-    return env_dims(env_id).reward_dim
-
-
-def describe_envs() -> str:
-    """A table of the trainable environments: id, objectives, observation/action sizes, horizon."""
-    rows = [("id", "objectives", "obs", "act", "max steps")]  # objectives: their names
-    for env_id in trainable_env_ids():
-        dims = env_dims(env_id)
-        horizon = dims.max_episode_steps
-        rows.append(
-            (
-                env_id,
-                ", ".join(dims.objective_names),
-                str(dims.obs_dim),
-                str(dims.act_dim),
-                "-" if horizon is None else str(horizon),
-            )
-        )
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows)

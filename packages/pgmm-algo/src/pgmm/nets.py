@@ -8,7 +8,7 @@ per layer whatever K is. The policies never interact: policy k's outputs depend 
 of the parameters, and so do its gradients.
 
 Three ways through the same networks, all reading the same parameter memory: torch with
-autograd (:meth:`StackedPolicy.evaluate_actions`, the reference and the flexible path), numpy
+autograd (:meth:`StackedPolicy.evaluate_actions`, the flexible path), numpy
 for acting (:meth:`StackedPolicy.act`: one env step's few observations cost far less per call
 in numpy than in torch), and a numpy forward/backward pair for the PPO update
 (:meth:`StackedPolicy.train_forward`, :meth:`StackedPolicy.train_backward`). The tests hold
@@ -46,7 +46,7 @@ _BUFFERS = ("obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_coun
 
 def _layer_shapes(name: str, sizes: Sequence[int]) -> list[tuple[str, tuple[int, ...], float]]:
     # (parameter name, per-policy shape, orthogonal gain; 0 means "zeros")
-    shapes = []
+    shapes: list[tuple[str, tuple[int, ...], float]] = []
     last = len(sizes) - 2
     for i, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
         gain = math.sqrt(2.0) if i < last else {"actor": 0.01, "critic": 1.0}[name]
@@ -94,6 +94,16 @@ class StackedPolicy(nn.Module):
     >>> policy.select([1, 1, 0]).num_policies
     3
     """
+
+    # Registered in __init__; declared here because nn.Module.__getattr__ types every
+    # registered attribute as Tensor | Module.
+    log_std: nn.Parameter
+    obs_mean: torch.Tensor
+    obs_var: torch.Tensor
+    obs_count: torch.Tensor
+    ret_mean: torch.Tensor
+    ret_var: torch.Tensor
+    ret_count: torch.Tensor
 
     def __init__(
         self,
@@ -265,13 +275,9 @@ class StackedPolicy(nn.Module):
 
     @property
     def flat_gradients(self) -> torch.Tensor:
-        """The ``[K, P]`` gradient buffer that :meth:`assign_gradients` fills."""
+        """The ``[K, P]`` gradient buffer that :meth:`train_backward` fills (a live view); the
+        module's parameters, in ``parameters()`` order, are laid out in its columns."""
         return self._flat_grad
-
-    @property
-    def parameter_list(self) -> list[torch.Tensor]:
-        """The module's parameters, in the column order of :attr:`flat_parameters`."""
-        return [getattr(self, name) for name in self._param_names]
 
     @property
     def policy_parameters(self) -> list[torch.Tensor]:
@@ -279,13 +285,6 @@ class StackedPolicy(nn.Module):
         of :attr:`flat_gradients` as ``.grad``: the parameters to give an optimiser, which then
         keeps its state (e.g. Adam's step count) per policy."""
         return self._rows
-
-    def assign_gradients(self, grads: Sequence[torch.Tensor]) -> torch.Tensor:
-        """Write gradients for :attr:`parameter_list` into :attr:`flat_gradients` (returned)."""
-        if self._rows[0].grad is None:  # an optimiser's zero_grad() detached the buffer
-            self._attach_gradients()
-        torch.cat([g.reshape(self._k, -1) for g in grads], dim=1, out=self._flat_grad)
-        return self._flat_grad
 
     def _attach_gradients(self) -> None:
         for row, grad in zip(self._rows, self._flat_grad, strict=True):
@@ -370,7 +369,7 @@ class StackedPolicy(nn.Module):
             )
         return ws
 
-    def values_numpy(self, obs: np.ndarray) -> np.ndarray:
+    def values(self, obs: np.ndarray) -> np.ndarray:
         """The critic part of :meth:`act`: values ``[K, B, m]`` float32 for raw observations."""
         return self.critic_numpy(self._normalize_numpy(obs))
 
@@ -400,12 +399,7 @@ class StackedPolicy(nn.Module):
 
         Differentiable with respect to the parameters; ``obs`` are raw observations.
         """
-        return self.evaluate_normalized(self.normalize_observations(obs), actions)
-
-    def evaluate_normalized(
-        self, x: torch.Tensor, actions: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """:meth:`evaluate_actions` for observations already passed through the normaliser."""
+        x = self.normalize_observations(obs)
         mean = _mlp(x, self._actor_layers)
         log_std = self.log_std
         z = (actions - mean) * torch.exp(-log_std)[:, None]
@@ -421,7 +415,7 @@ class StackedPolicy(nn.Module):
 
         The training engine of :func:`pgmm.ppo.ppo_update`: a forward and a hand-written
         backward pass in numpy cost a fraction of autograd's per-operation overhead for these
-        small networks. :meth:`evaluate_normalized` is the same function with autograd.
+        small networks. :meth:`evaluate_actions` is the same function with autograd.
         """
         ws = self._workspace(x.shape[1], training=True)
         _forward_pairs(x, self._np_pairs, self._np_actor[-1], self._np_critic[-1], ws)
@@ -451,11 +445,6 @@ class StackedPolicy(nn.Module):
         )
         np.copyto(self._np_log_std_grad, grad_log_std)
         return self._flat_grad
-
-    def values(self, obs: torch.Tensor | np.ndarray) -> torch.Tensor:
-        """Vector value estimates ``[K, B, m]`` for raw observations (no gradients)."""
-        with torch.inference_mode():
-            return _mlp(self.normalize_observations(obs), self._critic_layers)
 
     def _check_obs(self, obs: torch.Tensor | np.ndarray) -> torch.Tensor:
         obs = torch.as_tensor(obs)
@@ -496,7 +485,7 @@ class StackedPolicy(nn.Module):
         if set(state) != expected:
             missing, extra = sorted(expected - set(state)), sorted(set(state) - expected)
             raise ValueError(
-                f"state: keys do not match this stack (missing {missing}, extra {extra})"
+                f"state: expected the keys of this stack, got {missing} missing and {extra} extra"
             )
         with torch.no_grad():
             for name in (*self._param_names, *_BUFFERS):
@@ -665,15 +654,15 @@ def _forward_pairs(
 ) -> None:
     # tanh(x W + b) through the paired hidden layers, then each network's linear head;
     # writes ws.hidden, ws.mean and ws.values.
-    h = x[:, None]
+    h: np.ndarray = x[:, None]
     for (weight, bias), out in zip(pairs, ws.hidden, strict=True):
         np.matmul(h, weight, out=out)
         out += bias
         np.tanh(out, out=out)
         h = out
-    for j, ((weight, bias), out) in enumerate(((actor_head, ws.mean), (critic_head, ws.values))):
-        np.matmul(h[:, j], weight, out=out)
-        out += bias
+    for j, ((weight, bias), head) in enumerate(((actor_head, ws.mean), (critic_head, ws.values))):
+        np.matmul(h[:, j], weight, out=head)
+        head += bias
 
 
 def _backward_pairs(
@@ -710,10 +699,11 @@ def _backward_pairs(
         np.matmul(inputs.swapaxes(-1, -2), grad, out=grad_weight)
         np.matmul(ws.ones, grad, out=grad_bias)
         if i:
-            weight_t = ws.pair_t[i]
-            np.copyto(weight_t, pairs[i][0].swapaxes(-1, -2))
+            pair_t = ws.pair_t[i]
+            assert pair_t is not None  # every pair but the first has one
+            np.copyto(pair_t, pairs[i][0].swapaxes(-1, -2))
             below = ws.grad_hidden[i - 1]
-            np.matmul(grad, weight_t, out=below)
+            np.matmul(grad, pair_t, out=below)
             grad = below
 
 

@@ -22,14 +22,16 @@ import csv
 import html
 import json
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pgmm.algorithms import algorithm_label
 from pgmm.runs import RunFolder, RunFolderError, atomic_write_text
+from pgmm.settings import Settings
 
 __all__ = ["bench_report", "is_bench_folder", "run_report", "write_report"]
 
@@ -207,20 +209,18 @@ def run_report(
     seed: int = 0,
 ) -> str:
     """The HTML page of a run folder (see the module docstring)."""
-    from pgmm.algorithms.common import restore_archive
-    from pgmm.bench import ALGORITHM_LABELS
+    from pgmm.archive import ParetoArchive
     from pgmm.envs import env_dims
     from pgmm.plotting import figure_png, front_figure, quality_figure
-    from pgmm.trainer import Settings
 
     settings = Settings.from_dict(run.config())
     env_id = settings.run.env_id
     names = list(env_dims(env_id).objective_names)
     record = run.load_archive()
-    archive = restore_archive(record)
+    archive = ParetoArchive.from_json_dict(record)
     metrics = run.load_metrics()
     positive = settings.run.positive_front_only
-    label = ALGORITHM_LABELS.get(settings.algo, settings.algo)
+    label = algorithm_label(settings.algo)
     objectives = archive.objectives
     order = [int(i) for i in np.argsort(-objectives[:, 0], kind="stable")] if len(archive) else []
 
@@ -334,7 +334,7 @@ def run_report(
 
 def _animations(
     run: RunFolder,
-    settings: Any,
+    settings: Settings,
     record: dict[str, Any],
     shown: Sequence[int],
     names: Sequence[str],
@@ -343,11 +343,12 @@ def _animations(
     size: tuple[int, int],
     seed: int,
 ) -> str:
-    from pgmm.algorithms.common import restore_archive
+    from pgmm.archive import ParetoArchive
     from pgmm.plotting import figure_png, point_figure
     from pgmm.render import gif_bytes
 
-    archive = restore_archive(record, run.load_policies().get("archive", []))
+    states = run.load_policies().get("archive", [])
+    archive = ParetoArchive.from_json_dict(record, policy_states=states)
     width, height = size
     cards = []
     for i in shown:
@@ -421,14 +422,14 @@ def _read_table(folder: Path) -> list[dict[str, str]]:
 
 def bench_report(folder: str | Path) -> str:
     """The HTML page of a ``pgmm bench`` folder (see the module docstring)."""
-    from pgmm.bench import ALGORITHM_LABELS, DONE_FILE, _exponent, _front_of_runs
+    from pgmm.bench import DONE_FILE, _exponent, _front_of_runs
     from pgmm.envs import env_dims
     from pgmm.plotting import figure_png, fronts_figure
 
     folder = Path(folder)
     envs, algos, seeds = _bench_layout(folder)
     rows = _read_table(folder)
-    labels = {a: ALGORITHM_LABELS.get(a, a) for a in algos}
+    labels = {a: algorithm_label(a) for a in algos}
     body = [
         _stats(
             [
@@ -505,18 +506,20 @@ def _rank_table(
     envs: Sequence[str],
     algos: Sequence[str],
     labels: dict[str, str],
-    exponent: Any,
+    exponent: Callable[[Sequence[float]], int],
 ) -> str:
+    from pgmm.bench import _complete
+
     cells: dict[tuple[str, str, str], dict[str, str]] = {
         (r["env"], r["metric"], r["algo"]): r for r in rows
     }
     out = []
     for env in [*envs, "average"]:
-        learning = [cells.get((env, "learning_steps", a)) for a in algos]
-        evaluation = [cells.get((env, "eval_steps", a)) for a in algos]
-        if all(c is not None for c in learning + evaluation):
+        learning = _complete([cells.get((env, "learning_steps", a)) for a in algos])
+        evaluation = _complete([cells.get((env, "eval_steps", a)) for a in algos])
+        if learning is not None and evaluation is not None:
             tds = "".join(
-                f"<td>{float(lc['mean']) / 1e6:.3g} + {float(ec['mean']) / 1e6:.3g}</td>"  # type: ignore[index]
+                f"<td>{float(lc['mean']) / 1e6:.3g} + {float(ec['mean']) / 1e6:.3g}</td>"
                 for lc, ec in zip(learning, evaluation, strict=True)
             )
             out.append(
@@ -524,11 +527,11 @@ def _rank_table(
                 f"evaluation (×10<sup>6</sup>)</td>{tds}</tr>"
             )
         for metric in ("H", "S"):
-            row = [cells.get((env, metric, a)) for a in algos]
+            row = _complete([cells.get((env, metric, a)) for a in algos])
             if env == "average":
-                if any(c is None for c in row):
+                if row is None:
                     continue
-                ranks = [float(c["rank"]) for c in row]  # type: ignore[index]
+                ranks = [float(c["rank"]) for c in row]
                 best = min(ranks)
                 tds = "".join(
                     f'<td class="best">{r:.2f}</td>' if r == best else f"<td>{r:.2f}</td>"
@@ -538,26 +541,25 @@ def _rank_table(
                     f'<tr><td class="l">average rank</td><td class="l">{metric}</td>{tds}</tr>'
                 )
                 continue
-            if any(c is None for c in row):
+            if row is None:
                 tds = "".join("<td>—</td>" for _ in algos)
                 out.append(
                     f'<tr><td class="l">{_esc(env)}</td><td class="l">{metric}</td>{tds}</tr>'
                 )
                 continue
-            means = [float(c["mean"]) for c in row]  # type: ignore[index]
+            means = [float(c["mean"]) for c in row]
             exp = exponent(means)
             scale = 10.0**exp
-            ranks = [float(c["rank"]) for c in row]  # type: ignore[index]
+            ranks = [float(c["rank"]) for c in row]
             best = min(ranks)
-            tds = []
+            tds_list: list[str] = []
             for c, r in zip(row, ranks, strict=True):
-                assert c is not None
                 rank = str(int(r)) if r.is_integer() else f"{r:.1f}"
                 text = f"{float(c['mean']) / scale:.2f} ± {float(c['std']) / scale:.2f} ({rank})"
                 css = ' class="best"' if r == best else ""
-                tds.append(f"<td{css}>{_esc(text)}</td>")
+                tds_list.append(f"<td{css}>{_esc(text)}</td>")
             out.append(
                 f'<tr><td class="l">{_esc(env)}</td><td class="l">{metric} (×10<sup>{exp}'
-                f"</sup>)</td>{''.join(tds)}</tr>"
+                f"</sup>)</td>{''.join(tds_list)}</tr>"
             )
     return _table(["environment", "metric", *(labels[a] for a in algos)], out, left=2)

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pgmm.envs import space_size, vector_reward_dim
 from pgmm.nets import LOG_SQRT_2PI
 from pgmm.normalization import NORM_EPS
 
@@ -193,12 +194,9 @@ class RolloutCollector:
         self.gamma = float(config.gamma)
         self.scale_rewards = bool(config.scale_rewards)
         self.reward_clip = config.reward_clip
-        self.obs_dim = int(np.prod(env.single_observation_space.shape))
-        self.act_dim = int(np.prod(env.single_action_space.shape))
-        reward_dim = getattr(env, "reward_dim", None)
-        if reward_dim is None:
-            reward_dim = env.single_reward_space.shape[0]
-        self.reward_dim = int(reward_dim)
+        self.obs_dim = space_size(env.single_observation_space, "observation space")
+        self.act_dim = space_size(env.single_action_space, "action space")
+        self.reward_dim = vector_reward_dim(env)
         # each env's observation and discounted-return accumulator, side by side
         self._state = np.zeros((num_envs, self.obs_dim + self.reward_dim))
         self._obs = self._state[:, : self.obs_dim]
@@ -244,11 +242,12 @@ class RolloutCollector:
         receives the Gaussian samples as they are: clipping them to the action box, or not
         (Humanoid, as PGMORL), is the env's decision.
 
-        Each step computes the same numbers as :meth:`StackedPolicy.act` followed by the
-        normaliser updates of :func:`pgmm.ppo.merge_moments_` and :func:`pgmm.ppo.scale_rewards_`;
-        what does not feed back into the next action (the noise, log-probabilities, reward
-        scaling) is done for the whole rollout at once, and the observation and return moments
-        are merged in one pass.
+        Each step computes the same numbers as :meth:`StackedPolicy.act` followed by
+        :func:`pgmm.normalization.merge_moments_` of the observations and of the discounted
+        returns, each reward divided by ``sqrt(var + 1e-8)`` of its objective's updated return
+        moments and clipped to ±``reward_clip``; what does not feed back into the next action
+        (the noise, log-probabilities, reward scaling) is done for the whole rollout at once,
+        and the observation and return moments are merged in one pass.
         """
         k, e, n = self.num_policies, self.envs_per_policy, self.env.num_envs
         if policy.num_policies != k:
@@ -368,7 +367,7 @@ class RolloutCollector:
         values = batch_major(values_tm)
         next_values = np.empty_like(values)
         next_values[:, :-1] = values[:, 1:]
-        next_values[:, -1] = policy.values_numpy(obs_k)
+        next_values[:, -1] = policy.values(obs_k)
         dones = batch_major(terminated_tm | truncated_tm)[..., None]
         np.copyto(next_values, batch_major(final_values_tm), where=dones)
         return Rollout(
@@ -394,8 +393,9 @@ class RolloutCollector:
 
 class _JointMoments:
     """A policy stack's observation and return moments as one ``[K, d + m]`` set, with one
-    count per column, merged by :meth:`merge` exactly as :func:`pgmm.ppo.merge_moments_`
-    merges each (the same operations, element by element), without its allocations."""
+    count per column, merged by :meth:`merge` exactly as
+    :func:`pgmm.normalization.merge_moments_` merges each (the same operations, element by
+    element), without its allocations."""
 
     def __init__(self, policy: StackedPolicy, k: int, e: int, d: int, m: int) -> None:
         self.d, self.e = d, e

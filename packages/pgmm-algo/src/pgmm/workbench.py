@@ -22,7 +22,8 @@ import dataclasses
 import importlib
 import inspect
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,7 +36,7 @@ from pgmm.config import PPOConfig, RunConfig
 from pgmm.envs import env_dims, physics_threads
 from pgmm.evaluation import evaluate
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import PPOBatch, linear_lr, make_batch, make_optimizer, ppo_update
+from pgmm.ppo import PPOBatch, linear_lr, make_batch, ppo_update
 from pgmm.rollout import Rollout, RolloutCollector
 
 # Evaluation envs are kept per stack size; Algorithm 3's screened subsets come in many sizes.
@@ -48,6 +49,23 @@ class TrainingDivergedError(RuntimeError):
 
 def _seed_for(seed: int, *stream: int) -> int:
     return int(np.random.SeedSequence([seed, *stream]).generate_state(1)[0])
+
+
+@contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """Run the block with torch's intra-op thread pool at ``count`` threads, then restore it.
+
+    The pool is process-wide, so ``PPOConfig.torch_threads`` is applied only while the library
+    trains or evaluates (:func:`pgmm.trainer.train`, :func:`pgmm.adaptation.adapt` and
+    :func:`pgmm.adaptation.evaluate_run` enter this), never by a constructor or an import, and
+    the caller's setting is back once they return.
+    """
+    previous = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 def check_finite(where: str, **arrays: Any) -> None:
@@ -87,7 +105,6 @@ class Workbench:
         self.obs_dim, self.act_dim, self.reward_dim = dims.obs_dim, dims.act_dim, dims.reward_dim
         self.max_episode_steps = dims.max_episode_steps
         self.ppo = ppo.with_env_copies_for(dims.max_episode_steps)
-        torch.set_num_threads(ppo.torch_threads)
         self.counters = Counters()
         self.rng = np.random.default_rng(_seed_for(run.seed, 0))
         self.torch_generator = torch.Generator().manual_seed(_seed_for(run.seed, 1))
@@ -109,9 +126,6 @@ class Workbench:
             generator=self.torch_generator,
         )
 
-    def new_optimizer(self, policy: StackedPolicy) -> torch.optim.Optimizer:
-        return make_optimizer(policy, self.ppo)
-
     def learning_rate(self) -> float:
         """Linearly decayed step size, by the fraction of :attr:`lr_schedule` used."""
         start, end = self.lr_schedule
@@ -132,7 +146,9 @@ class Workbench:
         """Sample ``steps_per_task`` env steps per policy; they count toward the budget."""
         k = policy.num_policies
         if k not in self._collectors:
-            env = self._make_vector_env(k * self.ppo.num_envs)
+            copies = self.ppo.num_envs
+            assert copies is not None  # with_env_copies_for resolved it
+            env = self._make_vector_env(k * copies)
             self._collectors[k] = RolloutCollector(env, k, config=self.ppo)
         collector = self._collectors[k]
         collector.reset(seed=_seed_for(self.run.seed, 2, self.counters.rollouts))
@@ -204,23 +220,6 @@ class Workbench:
         return self.evaluate(policy)
 
     # --- learning -------------------------------------------------------------------------------
-    def batch(
-        self,
-        rollout: Rollout,
-        policy: StackedPolicy,
-        preferences: np.ndarray,
-        *,
-        recompute_log_prob: bool = True,
-    ) -> PPOBatch:
-        """Per-objective GAE, scalarised by each policy's preference (see :func:`make_batch`)."""
-        return make_batch(
-            rollout,
-            policy,
-            preferences,
-            config=self.ppo,
-            recompute_log_prob=recompute_log_prob,
-        )
-
     def objective_advantages(self, rollout: Rollout, policy: StackedPolicy) -> torch.Tensor:
         """[K, m, S] advantages of each objective alone, in raw reward units.
 
@@ -229,8 +228,12 @@ class Workbench:
         """
         k, m = policy.num_policies, self.reward_dim
         unit = np.tile(np.eye(m), (k, 1))
-        batch = self.batch(
-            rollout.replicate(m), policy.replicate(m), unit, recompute_log_prob=False
+        batch = make_batch(
+            rollout.replicate(m),
+            policy.replicate(m),
+            unit,
+            config=self.ppo,
+            recompute_log_prob=False,
         )
         return batch.advantages.reshape(k, m, -1)
 
@@ -269,7 +272,7 @@ class Workbench:
     ) -> Rollout:
         """Plain PPO: sample with each policy, then update each on its own data and preference."""
         rollout = self.collect(policy, where=f"{where} (rollout)")
-        batch = self.batch(rollout, policy, preferences)
+        batch = make_batch(rollout, policy, preferences, config=self.ppo)
         self.update(policy, optimizer, batch, where=f"{where} (update)")
         return rollout
 

@@ -26,29 +26,33 @@ import mo_metrics
 from pgmm.algorithms.common import (
     archive_entries,
     archive_state,
-    restore_archive,
     train_and_archive,
 )
 from pgmm.algorithms.meta_rl import adapt_to_tasks, meta_update
 from pgmm.archive import ParetoArchive
 from pgmm.config import MetaMORLConfig
 from pgmm.nets import StackedPolicy
+from pgmm.ppo import make_optimizer
 from pgmm.workbench import Workbench
 
 
 class MetaMORL:
-    name = "meta-morl"
+    """The Meta-MORL learner; drive it with :func:`pgmm.trainer.train`."""
 
     def __init__(self, bench: Workbench, config: MetaMORLConfig) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)
+        # resolved() sets both
+        assert config.num_tasks is not None
+        assert config.finetune_tasks is not None
         self.config = config
+        self.num_tasks, self.finetune_tasks = config.num_tasks, config.finetune_tasks
         self.meta = bench.new_policy(1)
-        self.meta_optimizer = bench.new_optimizer(self.meta)
+        self.meta_optimizer = make_optimizer(self.meta, bench.ppo)
         self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
         self.iteration = 0
         self.finetune_preferences = mo_metrics.uniform_weights(
-            bench.reward_dim, config.finetune_tasks
+            bench.reward_dim, self.finetune_tasks
         )
         self.finetune: StackedPolicy | None = None
         self.finetune_optimizer: torch.optim.Optimizer | None = None
@@ -57,13 +61,13 @@ class MetaMORL:
         bench.lr_schedule = (0, max(1, int(meta_budget)))
         if self._meta_cost() > meta_budget:
             raise ValueError(
-                f"--total-steps: the meta phase of meta-morl ({1 - config.finetune_fraction:.0%} "
+                f"total_steps: the meta phase of meta-morl ({1 - config.finetune_fraction:.0%} "
                 f"of {bench.run.total_steps} steps) cannot hold one meta iteration "
-                f"({self._meta_cost()} steps); raise --total-steps or lower --finetune-fraction"
+                f"({self._meta_cost()} steps); raise total_steps or lower finetune_fraction"
             )
 
     def _meta_cost(self) -> int:
-        return (1 + self.config.num_tasks) * self.bench.ppo.steps_per_task
+        return (1 + self.num_tasks) * self.bench.ppo.steps_per_task
 
     def _in_meta_phase(self) -> bool:
         if self.finetune is not None:
@@ -76,14 +80,12 @@ class MetaMORL:
     def iteration_cost(self) -> int:
         if self._in_meta_phase():
             return self._meta_cost()
-        return self.config.finetune_tasks * self.bench.ppo.steps_per_task
+        return self.finetune_tasks * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
         bench = self.bench
         if self._in_meta_phase():
-            weights = mo_metrics.random_weights(
-                bench.reward_dim, self.config.num_tasks, rng=bench.rng
-            )
+            weights = mo_metrics.random_weights(bench.reward_dim, self.num_tasks, rng=bench.rng)
             tasks = adapt_to_tasks(
                 bench, self.meta, weights, adaptation_updates=self.config.adaptation_updates
             )
@@ -103,8 +105,8 @@ class MetaMORL:
             )
         else:
             if self.finetune is None:
-                self.finetune = self.meta.replicate(self.config.finetune_tasks)
-                self.finetune_optimizer = bench.new_optimizer(self.finetune)
+                self.finetune = self.meta.replicate(self.finetune_tasks)
+                self.finetune_optimizer = make_optimizer(self.finetune, bench.ppo)
                 self.finetune_start = bench.counters.learning_steps
                 bench.lr_schedule = (self.finetune_start, bench.run.total_steps)
             assert self.finetune_optimizer is not None
@@ -142,12 +144,15 @@ class MetaMORL:
         self.iteration = int(state["iteration"])
         self.meta.load_state_dict(state["meta"])
         self.meta_optimizer.load_state_dict(state["meta_optimizer"])
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )
         self.finetune_start = state.get("finetune_start")
         if self.finetune_start is not None:
             self.bench.lr_schedule = (self.finetune_start, self.bench.run.total_steps)
         if state["finetune"] is not None:
-            self.finetune = self.meta.replicate(self.config.finetune_tasks)
+            self.finetune = self.meta.replicate(self.finetune_tasks)
             self.finetune.load_state_dict(state["finetune"]["policy"])
-            self.finetune_optimizer = self.bench.new_optimizer(self.finetune)
+            self.finetune_optimizer = make_optimizer(self.finetune, self.bench.ppo)
             self.finetune_optimizer.load_state_dict(state["finetune"]["optimizer"])

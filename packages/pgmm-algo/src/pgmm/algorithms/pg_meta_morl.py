@@ -13,45 +13,9 @@ One call of :meth:`PGMetaMORL.iterate` is one pass of Algorithm 2's while loop::
     16:      {ω_i} <- Task Selection (Algorithm 4)
 
 All n adapted policies (and all n·M augmented ones) live in one stacked network, so each of
-these lines is one batched rollout or one batched update.
-
-Choices where the paper leaves room (each is a config field of
-:class:`~pgmm.config.PGMetaMORLConfig` or :class:`~pgmm.config.RunConfig`):
-
-* **F(·)** is measured by deterministic evaluation episodes, raw undiscounted returns, as PGMORL
-  does (``objective_estimate='evaluate'``; the steps are counted as evaluation steps, never as
-  learning steps): F(π_θ) after each meta-update, F(π_θi) after sampling D_i. With
-  ``'rollout'``, F(π_θ) comes from D and F(π_θi) from D_i (the first episode of each env copy:
-  stochastic actions, no evaluation steps for these), and task selection predicts from θ as it
-  was before its update. Augmented policies have sampled nothing, so they are evaluated either
-  way before entering the archive.
-* **Adaptation (Eq. 1)** "θ_i = argmax L_ω(θ') from θ" is ``adaptation_updates`` full PPO updates
-  (epochs × minibatches) on D, from θ, with a fresh Adam per iteration.
-* **Meta-update (Eq. 2)** is a PPO update of θ on the adapted policies' data D_i, off-policy
-  through the importance ratio π_θ/π_θi, with the adapted critics' advantages scalarised by each
-  sample's own ω_i (see :mod:`pgmm.algorithms.meta_rl`). It is first-order: no gradient flows
-  through the adaptation, whose second-order terms would need the Hessian of n PPO updates
-  through minibatch Adam steps; this keeps an iteration one batched update.
-* **Algorithm 3** takes M random preferences per adapted policy and one pass
-  (``augment_epochs``) over D_i for each. "Without additional interactions", their F is the
-  first-order (TRPO/PPO surrogate) estimate F(π_θi) + T·mean[(ρ − 1)·A] on D_i, where ρ is the
-  new/old likelihood ratio, A the per-objective advantage in reward units and T the episode
-  length; these estimates feed the buffer R. So that the archive only ever holds measured
-  objective vectors, the augmented policies whose estimate would enter the front are then
-  evaluated (counted as evaluation steps) and enter P with their measured F. With
-  ``augment_estimate='evaluate'`` every augmented policy is evaluated and R gets measured values.
-* **The buffer R** holds, as Algorithms 2-3 say, two kinds of tuples: (ω_i, F(π_θ), F(π_θi)),
-  the improvement of an adaptation from θ, and Algorithm 3's (ω_j, F(π_θi), F(π_θij)), the
-  improvement of one more step from an adapted policy (n·M of them per iteration against n).
-  The model fitted on both predicts F(π_θ) + Δ(ω) for the next adaptation from θ; with the
-  robust loss, a minority kind can be discounted as outliers. ``prediction_data='adaptation'``
-  (or ``augment_preferences=0``) fits Δ on the first kind only, the improvement that task
-  selection predicts; the package README compares the two.
-* **Improvement model**: fitted on the tuples of the last ``prediction_window`` iterations,
-  because the meta-policy, and with it the improvement it can make, changes every iteration.
-* **Task selection** predicts F(π_θ) + Δ(ω) from the updated meta-policy's measured F, over 2M
-  candidates; H and S are computed on objectives normalised as :mod:`pgmm.selection` documents.
-  When no candidate is predicted to improve the archive, the next tasks are spread evenly.
+these lines is one batched rollout or one batched update. The choices the paper leaves open
+(how F is measured, Eq. 1 and 2 as PPO updates, Algorithm 3's estimate, what R holds), each a
+config field: the package README, "PG-Meta-MORL".
 """
 
 from __future__ import annotations
@@ -64,12 +28,12 @@ import numpy as np
 import torch
 
 import mo_metrics
-from pgmm.algorithms.common import archive_entries, archive_state, restore_archive
+from pgmm.algorithms.common import archive_entries, archive_state
 from pgmm.algorithms.meta_rl import AdaptedTasks, adapt_to_tasks, meta_update
 from pgmm.archive import ArchiveEntry, ParetoArchive
 from pgmm.config import PGMetaMORLConfig
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import PPOBatch
+from pgmm.ppo import PPOBatch, make_batch, make_optimizer
 from pgmm.prediction import ImprovementModel, TaskBuffer
 from pgmm.rollout import Rollout
 from pgmm.selection import candidate_preferences, hybrid_metric, select_tasks
@@ -91,16 +55,16 @@ class _Augmented:
 class PGMetaMORL:
     """The PG-Meta-MORL learner; drive it with :func:`pgmm.trainer.train`."""
 
-    name = "pg-meta-morl"
-
     def __init__(self, bench: Workbench, config: PGMetaMORLConfig) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)
+        assert config.num_tasks is not None  # resolved() sets it
         self.config = config
+        self.num_tasks = config.num_tasks
         m = bench.reward_dim
         self.meta = bench.new_policy(1)
-        self.meta_optimizer = bench.new_optimizer(self.meta)
-        self.preferences = mo_metrics.uniform_weights(m, config.num_tasks)
+        self.meta_optimizer = make_optimizer(self.meta, bench.ppo)
+        self.preferences = mo_metrics.uniform_weights(m, self.num_tasks)
         self.buffer = TaskBuffer(m)
         self.archive = ParetoArchive(m, ref_point=bench.run.ref_point)
         self.iteration = 0
@@ -109,7 +73,7 @@ class PGMetaMORL:
     # --- Algorithm 2 ----------------------------------------------------------------------------
     def iteration_cost(self) -> int:
         """Learning steps of one iteration: D plus the n rollouts D_i."""
-        return (1 + self.config.num_tasks) * self.bench.ppo.steps_per_task
+        return (1 + self.num_tasks) * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
         bench, cfg = self.bench, self.config
@@ -162,9 +126,9 @@ class PGMetaMORL:
         # lines 15-16: fit Δ on R and select the next n tasks (Algorithm 4), predicting from
         # the updated θ's measured F (with 'rollout', from θ before the update: no new samples)
         if not from_rollouts:
-            self.meta_objectives = measured[-1][0]
+            base = self.meta_objectives = measured[-1][0]
         started = time.perf_counter()
-        self.preferences = self._select_tasks(self.meta_objectives)
+        self.preferences = self._select_tasks(base)
         bench.counters.add_time("selection", started)
         self.iteration += 1
 
@@ -179,8 +143,8 @@ class PGMetaMORL:
         weights = mo_metrics.random_weights(m, n * big_m, rng=bench.rng)
         augmented = adapted.select(parents.tolist())
         parent_rollout = rollout.select(parents.tolist())
-        batch = bench.batch(parent_rollout, augmented, weights)
-        optimizer = bench.new_optimizer(augmented)
+        batch = make_batch(parent_rollout, augmented, weights, config=bench.ppo)
+        optimizer = make_optimizer(augmented, bench.ppo)
         bench.update(
             augmented, optimizer, batch, where="data augment (Alg. 3)", epochs=cfg.augment_epochs
         )
@@ -264,15 +228,13 @@ class PGMetaMORL:
 
     def _select_tasks(self, base: np.ndarray) -> np.ndarray:
         bench, cfg = self.bench, self.config
-        model = ImprovementModel(window=cfg.prediction_window)
-        model.fit(self.buffer)
+        model = ImprovementModel(window=cfg.prediction_window).fit(self.buffer)
         candidates = candidate_preferences(bench.reward_dim, cfg.candidates, rng=bench.rng)
         result = select_tasks(
             self.archive.objectives,
-            base,
-            model,
-            cfg.num_tasks,
-            candidates=candidates,
+            candidates,
+            model.predict(base, candidates),
+            self.num_tasks,
             ref_point=self.archive.ref_point,
             eta=cfg.eta,
         )
@@ -286,7 +248,7 @@ class PGMetaMORL:
             # No candidate is predicted to improve the archive, so all tie and the greedy picks
             # would pile up on the first candidates (one corner of the simplex): spread the
             # tasks evenly instead, as at the start.
-            return mo_metrics.uniform_weights(bench.reward_dim, cfg.num_tasks)
+            return mo_metrics.uniform_weights(bench.reward_dim, self.num_tasks)
         return np.asarray(result.preferences, dtype=np.float64)
 
     # --- results and state ----------------------------------------------------------------------
@@ -314,4 +276,7 @@ class PGMetaMORL:
         mo = state["meta_objectives"]
         self.meta_objectives = None if mo is None else mo.numpy().astype(np.float64)
         self.buffer = TaskBuffer.from_json_dict(state["buffer"])
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )

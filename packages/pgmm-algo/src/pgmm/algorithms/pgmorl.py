@@ -2,82 +2,12 @@
 
 "Prediction-Guided Multi-Objective Reinforcement Learning for Continuous Robot Control" (ICML
 2020), the algorithm PG-Meta-MORL builds on, as its reference implementation (mit-gfx/PGMORL,
-``morl/``) runs it, written with this package's pieces:
-
-1. **Warm-up.** n policies start from random weights, one per evenly spread preference
-   (``mo_metrics.uniform_weights``; for m = 2 and n = 6 this is PGMORL's grid of step 0.2, for
-   m = 3 and n = 15 its lattice of step 0.25), and are trained with PPO for ``warmup_steps``
-   env steps each.
-2. **Evolution.** Then, generation after generation:
-
-   a. *Performance buffers* (the population). The objective space is split by direction into
-      buckets: for m = 2, ``num_buffers`` equal angular sectors of the quadrant (the angle of
-      ``F − r`` from the second objective's axis); for m ≥ 3, the nearest (largest dot
-      product) of the directions of the simplex lattice of step ``1 / (num_buffers − 1)``.
-      Only points with every ``F_i − r_i > 1e-7`` enter a bucket, and each bucket keeps the
-      ``buffer_size`` points farthest from the reference point ``r`` (ties keep the older).
-      The population is what the buckets hold, re-bucketed from population ∪ offspring after
-      every generation (:func:`performance_buffers`).
-   b. *Candidates.* For each population member, ``weight_candidates`` preferences around the
-      preference that produced it (:func:`candidate_weights`): for m = 2, evenly spaced angles
-      within ±π/4 of its direction, inside the quadrant; for m ≥ 3, that preference itself and
-      then lattice weights (step ``1 / candidate_divisions``) in random order whose angle to it
-      is below π/4. Preferences already tried from the same policy are left out.
-   c. *Prediction.* For each candidate (policy, ω), ``F(policy) + Δ(ω)``, one hyperbolic
-      :func:`~pgmm.prediction.fit_hyperbolic` per objective on the training history of the
-      policy's neighbourhood (:meth:`OptimizationGraph.samples_around`): every past training
-      step (F before → F after, with preference ω) whose starting point ``F_i`` lies within
-      ``threshold · |F_c|`` of the member's ``F_c`` in every objective, weighted by
-      ``exp(−½ (‖(F_i − F_c) / |F_c|‖ / σ)²)``; threshold and σ double together until the data
-      holds four distinct preferences (or the whole history).
-   d. *Selection.* Greedily, n (policy, ω) pairs maximising ``H − η·S`` of the external archive
-      with the predicted points inserted (:func:`pgmm.selection.select_tasks` over the pairs'
-      precomputed predictions; each pair at most once).
-   e. *Training.* The n selected policies, each copied with its Adam moments and normalisers
-      (a policy picked twice is trained twice, independently), are trained with PPO on their
-      preferences for ``update_steps`` env steps each, all n in one stacked network: one
-      batched :meth:`~pgmm.workbench.Workbench.ppo_iteration` per iteration.
-
-After every PPO iteration all n policies are evaluated and offered to the external Pareto archive
-(PGMORL's EP, which gets every intermediate policy). Every ``update_steps`` (also within the
-warm-up, and at its end) each policy's state becomes an *offspring*: a node of the
-:class:`OptimizationGraph` (the data of 2c) and a candidate for the population (2a).
-
-Defaults are PGMORL's (``morl/arguments.py`` and ``scripts/*.py``):
-
-* ``num_tasks`` 6 for two objectives, 15 for three (``--num-tasks``, the warm-up grid of
-  ``--delta-weight`` 0.2 and 0.25).
-* ``warmup_steps`` 655,360 and ``update_steps`` 163,840 env steps per policy: ``--warm-up-iterations
-  80`` and ``--rl-update-num 20`` (HalfCheetah, Walker2d, Ant, Hopper-v2) of 2048 steps × 4
-  processes each. The other scripts scale both with the budget (Swimmer 40/10, Humanoid and
-  Hopper-v3 200/40). Counted in env steps, they are converted to iterations of our
-  ``PPOConfig.steps_per_task`` (320 and 80 with its default 2048), so the schedule is PGMORL's
-  whatever the rollout length.
-* ``num_buffers`` 100 for two objectives, 20 for three; ``buffer_size`` 2
-  (``--pbuffer-num``, ``--pbuffer-size``).
-* ``weight_candidates`` 7 (``--num-weight-candidates``); ``candidate_divisions`` 8, i.e.
-  ``--delta-weight / 2`` = 0.125 of the three-objective script.
-* ``eta`` 1 for two objectives and 10⁶ for three, on raw returns (``--sparsity``), hence
-  ``metric_units="raw"``; ``"normalised"`` uses the dimensionless units of
-  :mod:`pgmm.selection` that PG-Meta-MORL uses (then give ``eta`` in [0, 1]).
-* ``neighbourhood_threshold`` 0.1 and ``neighbourhood_sigma`` 0.03 (``predict_hyperbolic``).
-
-Where this implementation differs, and why:
-
-* The hyperbolic fit is the package's :func:`~pgmm.prediction.fit_hyperbolic` (bounds, scaling
-  and robust-loss threshold relative to the data, see :mod:`pgmm.prediction`) instead of
-  PGMORL's fixed raw-unit bounds and ``f_scale = 20``; the neighbourhood coefficient multiplies
-  each residual as in PGMORL (``sample_weight = coefficient²``).
-* PGMORL doubles threshold and σ without end for two objectives (up to threshold 1 for three);
-  here the doubling stops once the whole history is in the neighbourhood, and ``|F_c|`` is
-  floored at 1e-8 so that a zero objective does not empty the neighbourhood.
-* Degenerate cases PGMORL leaves to chance: if no offspring has every objective above ``r``
-  (early training where objectives start negative), the buckets are empty and the population is
-  the generation's n offspring; if fewer than n candidate pairs exist, the picks are repeated in
-  order to fill the n slots; with no candidate at all the n policies continue on their
-  preferences. Each iteration then still costs exactly n rollouts.
-* One ``iterate()`` is one PPO iteration (n rollouts), so the budget is used to within one
-  iteration and a run can stop or resume between any two.
+``morl/``) runs it: a warm-up of n policies on evenly spread preferences, then generations of
+performance buffers (:func:`performance_buffers`), candidate preferences
+(:func:`candidate_weights`), hyperbolic prediction on each policy's neighbourhood
+(:class:`OptimizationGraph`), greedy ``H − η·S`` selection and n PPO trainings in one stacked
+network. The scheme step by step, PGMORL's defaults and where this differs: the package README,
+"PGMORL".
 """
 
 from __future__ import annotations
@@ -92,11 +22,11 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 import mo_metrics
-from pgmm._validation import finite_matrix, finite_vector
-from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
+from pgmm._validation import finite_matrix, finite_vector, preference_matrix
+from pgmm.algorithms.common import archive_state, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import PGMORLConfig
-from pgmm.ppo import load_optimizer_policy_state, optimizer_policy_state
+from pgmm.ppo import load_optimizer_policy_state, make_optimizer, optimizer_policy_state
 from pgmm.prediction import fit_hyperbolic
 from pgmm.selection import select_tasks
 from pgmm.workbench import Workbench
@@ -276,10 +206,8 @@ def candidate_weights(
     array([[1., 0.],
            [0., 1.]])
     """
-    w = finite_vector(centre, "centre")
-    m = w.shape[0]
-    if not np.isclose(w.sum(), 1.0) or (w < -1e-9).any():
-        raise ValueError(f"centre: expected a preference on the simplex, got {w.tolist()}")
+    m = finite_vector(centre, "centre").shape[0]
+    w = preference_matrix([centre], "centre", m)[0]
     if not isinstance(num, int | np.integer) or num < 2:
         raise ValueError(f"num: expected an integer >= 2, got {num!r}")
     done = (
@@ -364,7 +292,7 @@ def neighbourhood_weights(
     c = finite_vector(centre, "centre", points.shape[1])
     scale = np.maximum(np.abs(c), _SCALE_FLOOR)
     relative = (points - c) / scale
-    mask = (np.abs(relative) < threshold).all(axis=1)
+    mask = np.all(np.abs(relative) < threshold, axis=1)
     weights = np.exp(-0.5 * np.square(np.linalg.norm(relative, axis=1) / sigma))
     return mask, weights
 
@@ -441,7 +369,7 @@ class OptimizationGraph:
         """
         children = np.flatnonzero(self.parents >= 0)
         if children.size == 0:
-            raise ValueError("the graph has no training step to learn from yet")
+            raise ValueError("graph: expected at least one training step to learn from, got none")
         sources = self.parents[children]
         centre = self.objectives[node]
         while True:
@@ -516,8 +444,6 @@ class Member:
 class PGMORL:
     """The PGMORL learner; drive it with :func:`pgmm.trainer.train`."""
 
-    name = "pgmorl"
-
     def __init__(self, bench: Workbench, config: PGMORLConfig) -> None:
         m = bench.reward_dim
         self.bench = bench
@@ -527,7 +453,7 @@ class PGMORL:
         self.warmup_iterations = max(1, round(self.config.warmup_steps / steps))
         self.update_iterations = max(1, round(self.config.update_steps / steps))
         self.policy = bench.new_policy(n)
-        self.optimizer = bench.new_optimizer(self.policy)
+        self.optimizer = make_optimizer(self.policy, bench.ppo)
         self.preferences = mo_metrics.uniform_weights(m, n)
         self.archive = ParetoArchive(m, ref_point=bench.run.ref_point)
         self.graph = OptimizationGraph(m)
@@ -604,7 +530,7 @@ class PGMORL:
         self.offspring = []
 
     def _select_tasks(self) -> None:
-        cfg, m, n = self.config, self.bench.reward_dim, self.num_tasks
+        cfg, n = self.config, self.num_tasks
         owners, prefs, predicted = [], [], []
         for i, member in enumerate(self.population):
             node = member.node
@@ -629,13 +555,12 @@ class PGMORL:
             )
         if not owners:
             return  # every direction was tried from every member: continue as we are
-        candidates, predictions = np.concatenate(prefs), np.concatenate(predicted)
+        candidates = np.concatenate(prefs)
         result = select_tasks(
             self.archive.objectives,
-            np.zeros(m),
-            lambda _base, _prefs: predictions,
+            candidates,
+            np.concatenate(predicted),
             min(n, len(owners)),
-            candidates=candidates,
             ref_point=self.archive.ref_point,
             eta=float(cfg.eta or 0.0),
             scale=None if cfg.metric_units == "raw" else "auto",
@@ -680,4 +605,7 @@ class PGMORL:
         self.graph.load_state_dict(state["graph"])
         self.population = [Member.from_state_dict(s) for s in state["population"]]
         self.offspring = [Member.from_state_dict(s) for s in state["offspring"]]
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )

@@ -10,27 +10,30 @@ from __future__ import annotations
 from typing import Any
 
 import mo_metrics
-from pgmm.algorithms.common import archive_state, restore_archive, train_and_archive
+from pgmm.algorithms.common import archive_state, train_and_archive
 from pgmm.archive import ParetoArchive
 from pgmm.config import RAConfig
+from pgmm.ppo import make_optimizer
 from pgmm.workbench import Workbench
 
 
 class RadialAlgorithm:
-    name = "ra"
+    """The Radial Algorithm learner; drive it with :func:`pgmm.trainer.train`."""
 
     def __init__(self, bench: Workbench, config: RAConfig) -> None:
         self.bench = bench
         config = config.resolved(bench.reward_dim)
+        assert config.num_tasks is not None  # resolved() sets it
         self.config = config
-        self.preferences = mo_metrics.uniform_weights(bench.reward_dim, config.num_tasks)
-        self.policy = bench.new_policy(config.num_tasks)
-        self.optimizer = bench.new_optimizer(self.policy)
+        self.num_tasks = config.num_tasks
+        self.preferences = mo_metrics.uniform_weights(bench.reward_dim, self.num_tasks)
+        self.policy = bench.new_policy(self.num_tasks)
+        self.optimizer = make_optimizer(self.policy, bench.ppo)
         self.archive = ParetoArchive(bench.reward_dim, ref_point=bench.run.ref_point)
         self.iteration = 0
 
     def iteration_cost(self) -> int:
-        return self.config.num_tasks * self.bench.ppo.steps_per_task
+        return self.num_tasks * self.bench.ppo.steps_per_task
 
     def iterate(self) -> None:
         train_and_archive(
@@ -59,4 +62,7 @@ class RadialAlgorithm:
         self.iteration = int(state["iteration"])
         self.policy.load_state_dict(state["policy"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self.archive = restore_archive(**state["archive"])
+        saved = state["archive"]
+        self.archive = ParetoArchive.from_json_dict(
+            saved["record"], policy_states=saved["policies"]
+        )
