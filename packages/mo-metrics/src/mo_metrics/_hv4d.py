@@ -221,7 +221,7 @@ def _lowest_cuts(tables: np.ndarray, position: np.ndarray, w0: int) -> np.ndarra
     bit -= 1023
     bit &= _NO_BIT
     bit += first_bit
-    cut = bit[:, :, 0]
+    cut: np.ndarray = bit[:, :, 0]
     for w in range(1, width):
         np.minimum(cut, bit[:, :, w], out=cut)
     np.minimum(cut, n, out=cut)
@@ -271,9 +271,12 @@ def _zero_rows(words: np.ndarray) -> np.ndarray:
     """Whether each row of a (rows, width) uint64 array is all zero."""
     nonzero = words != 0
     width = nonzero.shape[1]
+    zero: np.ndarray
     if width in (1, 2, 4, 8):  # a row's flags are one unsigned integer of width bytes
-        return nonzero.view(f"u{width}")[:, 0] == 0
-    return ~np.logical_or.reduce(nonzero, axis=1)
+        zero = nonzero.view(f"u{width}")[:, 0] == 0
+    else:
+        zero = ~np.logical_or.reduce(nonzero, axis=1)
+    return zero
 
 
 def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -382,7 +385,8 @@ def _padded_covered(
     areas = np.einsum("abs,as->bs", heights, x[1:] - x[:-1])
     y_lines = y_values.take(y_lines)
     areas *= y_lines[1:] - y_lines[:-1]
-    return np.add.reduce(areas, axis=0)
+    covered: np.ndarray = np.add.reduce(areas, axis=0)
+    return covered
 
 
 def _covered_by_limit_sets(
