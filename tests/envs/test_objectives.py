@@ -283,3 +283,11 @@ def test_scalar_outcome_is_bit_identical_to_the_batched_functions(env_id, kwargs
     # the extremes were drawn: both answers of the termination test occur
     if env_id != "mo-Swimmer-v2":
         assert 0 < sum(terminated for _, _, terminated, _ in scalar) < len(scalar)
+
+
+def test_a_robot_without_its_observation_or_objectives_cannot_be_made():
+    class Incomplete(MOMujocoEnv):
+        pass
+
+    with pytest.raises(TypeError, match="abstract methods objectives, observe"):
+        Incomplete()

@@ -38,7 +38,7 @@ to the batched functions.
 from __future__ import annotations
 
 import math
-from abc import abstractmethod
+from abc import ABCMeta, abstractmethod
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
@@ -90,7 +90,7 @@ def check_bool(value: object, name: str) -> bool:
     return bool(value)
 
 
-class MOMujocoEnv(gymnasium.Env, EzPickle):
+class MOMujocoEnv(gymnasium.Env, EzPickle, metaclass=ABCMeta):
     """Base class of the PGMORL environments; see the module docstring for the robot protocol.
 
     Parameters
@@ -143,19 +143,19 @@ class MOMujocoEnv(gymnasium.Env, EzPickle):
     default_max_episode_steps: ClassVar[int] = 500
     default_camera_config: ClassVar[dict[str, Any]] = {}
 
-    # Every robot defines these two (see the module docstring), as static methods. Declared
-    # abstract for the type checker; gymnasium.Env has no ABCMeta, so nothing changes at run time.
+    # Every robot defines these two (see the module docstring), as static methods; a robot
+    # class missing one cannot be instantiated (ABCMeta).
     @staticmethod
     @abstractmethod
     def observe(fields: Fields) -> np.ndarray:
-        raise NotImplementedError
+        """The observation of each env from its fields."""
 
     @staticmethod
     @abstractmethod
     def objectives(
         before: np.ndarray, after: np.ndarray, action: np.ndarray, dt: float
     ) -> tuple[tuple[np.ndarray, ...], dict[str, Any]]:
-        raise NotImplementedError
+        """The objective vectors and the named reward terms of one step."""
 
     @staticmethod
     def snapshot(fields: Fields) -> np.ndarray:
