@@ -10,12 +10,11 @@ import json
 
 import pytest
 
+from pgmm.bench import paper_table, paper_table_ranks
 from pgmm.cli import main
 from pgmm.protocol import (
     PGMORL_SETTINGS,
     PRESETS,
-    paper_table,
-    paper_table_ranks,
     pgmorl_settings,
     preset,
     protocol_table,

@@ -462,6 +462,47 @@ def _rank_text(rank: float) -> str:
     return str(int(rank)) if float(rank).is_integer() else f"{rank:.1f}"
 
 
+def paper_table_ranks() -> dict[str, tuple[list[float], list[float]]]:
+    """Ranks of the four algorithms per environment of :data:`~pgmm.protocol.PAPER_TABLE_I`,
+    in H (larger is better) and S (smaller is better)."""
+    return {
+        env_id: (
+            average_ranks(row.h, larger_is_better=True),
+            average_ranks(row.s, larger_is_better=False),
+        )
+        for env_id, row in protocol.PAPER_TABLE_I.items()
+    }
+
+
+def paper_table() -> str:
+    """Markdown of the paper's Table I with ranks and average ranks (the README shows it)."""
+    labels = [algorithm_label(algo) for algo in protocol.TABLE_I_ALGOS]
+    rows = [
+        "| Environment | Metric | " + " | ".join(labels) + " |",
+        "|---|---|" + "---|" * len(labels),
+    ]
+    ranks = paper_table_ranks()
+    for env_id, row in protocol.PAPER_TABLE_I.items():
+        h_ranks, s_ranks = ranks[env_id]
+        for name, exponent, values, metric_ranks in (
+            ("H", row.h_exponent, row.h, h_ranks),
+            ("S", row.s_exponent, row.s, s_ranks),
+        ):
+            cells = [
+                f"**{v:.2f} (1)**" if r == 1 else f"{v:.2f} ({_rank_text(r)})"
+                for v, r in zip(values, metric_ranks, strict=True)
+            ]
+            rows.append(f"| {env_id} | {name} (×10^{exponent}) | " + " | ".join(cells) + " |")
+    for metric, index in (("H", 0), ("S", 1)):
+        averages = [
+            sum(r[index][a] for r in ranks.values()) / len(ranks) for a in range(len(labels))
+        ]
+        rows.append(
+            f"| Average rank | {metric} | " + " | ".join(f"{v:.2f}" for v in averages) + " |"
+        )
+    return "\n".join(rows) + "\n"
+
+
 def write_table(plan: BenchPlan, out: Path) -> str:
     stats = collect_results(plan, out)
     markdown, rows = build_table(plan, stats)

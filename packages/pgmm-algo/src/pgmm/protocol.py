@@ -20,8 +20,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from pgmm.algorithms import algorithm_label
-
 PGMORL_REPOSITORY = "https://github.com/mit-gfx/PGMORL"
 RUN_DEFAULTS = "morl/run.py"  # the PPO settings every PGMORL run starts from
 ARGUMENT_DEFAULTS = "morl/arguments.py"  # argparse defaults neither run.py nor a script overrides
@@ -387,8 +385,8 @@ class PaperRow:
 
 
 # Table I of the paper, typed in from its text (the ranks and average ranks it prints follow
-# from these values; tests/algo/test_protocol.py recomputes them). Budgets: PGMORL's, see
-# :func:`pgmorl_settings` (5M-20M steps per task x n tasks).
+# from these values; :func:`pgmm.bench.paper_table` recomputes them, and a test checks them).
+# Budgets: PGMORL's, see :func:`pgmorl_settings` (5M-20M steps per task x n tasks).
 PAPER_TABLE_I: dict[str, PaperRow] = {
     "mo-HalfCheetah-v2": PaperRow(6, (5.66, 5.69, 5.21, 5.72), 3, (21.73, 17.81, 4.25, 5.96)),
     "mo-Hopper-v2": PaperRow(7, (2.13, 2.09, 1.18, 1.94), 4, (4.00, 3.24, 3.92, 0.50)),
@@ -398,49 +396,3 @@ PAPER_TABLE_I: dict[str, PaperRow] = {
     "mo-Humanoid-v2": PaperRow(7, (3.29, 4.25, 2.11, 4.51), 4, (7.93, 1.14, 0.97, 0.25)),
     "mo-Hopper-v3": PaperRow(10, (3.29, 3.58, 2.52, 3.62), 3, (0.78, 0.72, 9.87, 4.56)),
 }
-
-
-def _ranks(values: tuple[float, ...], *, larger_is_better: bool) -> list[int]:
-    """1 = best; the paper's table has no ties."""
-    order = sorted(range(len(values)), key=lambda i: -values[i] if larger_is_better else values[i])
-    ranks = [0] * len(values)
-    for rank, i in enumerate(order, start=1):
-        ranks[i] = rank
-    return ranks
-
-
-def paper_table_ranks() -> dict[str, tuple[list[int], list[int]]]:
-    """Ranks of the four algorithms per environment in H (larger is better) and S (smaller)."""
-    return {
-        env_id: (_ranks(row.h, larger_is_better=True), _ranks(row.s, larger_is_better=False))
-        for env_id, row in PAPER_TABLE_I.items()
-    }
-
-
-def paper_table() -> str:
-    """Markdown of the paper's Table I with ranks and average ranks (the README shows it)."""
-    labels = [algorithm_label(algo) for algo in TABLE_I_ALGOS]
-    rows = [
-        "| Environment | Metric | " + " | ".join(labels) + " |",
-        "|---|---|" + "---|" * len(labels),
-    ]
-    ranks = paper_table_ranks()
-    for env_id, row in PAPER_TABLE_I.items():
-        h_ranks, s_ranks = ranks[env_id]
-        for name, exponent, values, metric_ranks in (
-            ("H", row.h_exponent, row.h, h_ranks),
-            ("S", row.s_exponent, row.s, s_ranks),
-        ):
-            cells = [
-                f"**{v:.2f} (1)**" if r == 1 else f"{v:.2f} ({r})"
-                for v, r in zip(values, metric_ranks, strict=True)
-            ]
-            rows.append(f"| {env_id} | {name} (×10^{exponent}) | " + " | ".join(cells) + " |")
-    for metric, index in (("H", 0), ("S", 1)):
-        averages = [
-            sum(r[index][a] for r in ranks.values()) / len(ranks) for a in range(len(labels))
-        ]
-        rows.append(
-            f"| Average rank | {metric} | " + " | ".join(f"{v:.2f}" for v in averages) + " |"
-        )
-    return "\n".join(rows) + "\n"
