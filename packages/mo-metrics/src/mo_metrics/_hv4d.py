@@ -160,10 +160,7 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
     if cells > _GRID_CELLS:
         covered = _covered_by_limit_sets(P, sorted_values, owner, source, cut)
     else:
-        limit = np.maximum(X.take(source, axis=0), X.take(owner, axis=0))
-        # The limit points' positions in y (compared on the grids as small integers).
-        y = np.maximum(position[1].take(source), position[1].take(owner))
-        covered = _grid_covered(t, cut[1], sorted_values[1], owner, size, limit, y, cells)
+        covered = _cells_covered(t, cut, sorted_values, position, owner, source, size, cells)
     return float(depth @ (boxes - covered))
 
 
@@ -302,90 +299,68 @@ def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return row, index
 
 
-def _grid_covered(
+def _cells_covered(
     t: np.ndarray,
-    t_y: np.ndarray,
-    y_values: np.ndarray,
+    cut: np.ndarray,
+    sorted_values: np.ndarray,
+    position: np.ndarray,
     owner: np.ndarray,
+    source: np.ndarray,
     size: np.ndarray,
-    limit: np.ndarray,
-    y: np.ndarray,
     cells: int,
 ) -> np.ndarray:
-    """Volume of every box [p, t) covered by its limit set, on padded grids.
+    """Volume of every box [p, t) covered by its limit set, cell by cell.
 
-    ``limit`` holds the limit points' values in its first columns (x and z are used), ``y``
-    their positions in the order of y, whose values ``y_values`` lists; ``t_y`` is the
-    position of ``t[1]``. The pairs are sorted by owner and x.
+    The pairs (owner, source) are sorted by owner and then by the source's x. A set of k
+    points has k x k cells: column a is the x-interval from its a-th point to the next (or
+    to t_x), line b the y-interval from its b-th lowest y to the next (or to t_y). The height
+    covered over cell (a, b) is t_z minus the lowest z of the points a' <= a whose y is at
+    most line b's. Every (set, line) is one run of k cells in x's order, all runs laid end to
+    end, so the running minimum is one accumulate of z positions shifted by run; sums run in
+    x's order within a line and in y's order within a set (those of the padded grids).
     """
     n = len(size)
-    start = size.cumsum()
-    start -= size
-    slot = np.arange(len(owner)) - start.take(owner)
-    K = int(size.max())
-    if n * K * K <= _PAD_RATIO * cells + _PAD_SLACK:
-        return _padded_covered(t, t_y, y_values, owner, slot, limit, y, K)
-    # Sets of very different sizes: one padded grid per size class [2^(e-1), 2^e).
-    covered = np.zeros(n)
-    size_class = np.frexp(size)[1]
-    local = np.empty(n, dtype=np.intp)
-    for e in np.unique(size_class[size > 0]).tolist():
-        rows = (size_class == e).nonzero()[0]
-        local[rows] = np.arange(len(rows))
-        pairs = (size_class.take(owner) == e).nonzero()[0]
-        covered[rows] = _padded_covered(
-            t[:, rows],
-            t_y.take(rows),
-            y_values,
-            local.take(owner.take(pairs)),
-            slot.take(pairs),
-            limit.take(pairs, axis=0),
-            y.take(pairs),
-            int(size.take(rows).max()),
-        )
-    return covered
+    pairs = len(owner)
+    ends = size.cumsum()
+    sets = size.nonzero()[0]
+    last = ends.take(sets) - 1  # the last pair of every set
+    # Positions of the limit points in the orders of x, y and z.
+    limit = np.maximum(position[:3].take(source, axis=1), position[:3].take(owner, axis=1))
+    x = sorted_values[0].take(limit[0])
+    x_next = np.empty(pairs)
+    x_next[:-1] = x[1:]
+    x_next[last] = t[0].take(sets)
+    dx = x_next - x
+    # Lines: the y positions of every set in increasing order (owner first in the keys).
+    base = owner * (n + 1)
+    line = base + limit[1]
+    line.sort()
+    line -= base
+    line_next = np.empty(pairs, dtype=line.dtype)
+    line_next[:-1] = line[1:]
+    line_next[last] = cut[1].take(sets)
+    y_values = sorted_values[1]
+    dy = y_values.take(line_next) - y_values.take(line)
 
-
-def _padded_covered(
-    t: np.ndarray,
-    t_y: np.ndarray,
-    y_values: np.ndarray,
-    owner: np.ndarray,
-    slot: np.ndarray,
-    limit: np.ndarray,
-    y: np.ndarray,
-    K: int,
-) -> np.ndarray:
-    """Grid volumes of sets padded to K points each: slot ``slot`` of set ``owner`` holds the
-    limit point (x, z from ``limit``, the position ``y``); unused slots (and one more after the
-    last) hold the box's upper corner t, which covers nothing.
-
-    Column A of a set is the x-interval from its A-th point to the next, row B the y-interval
-    from its B-th lowest y to the next; the height covered over cell (A, B) is the running
-    maximum along A of the heights t_z - z of the points whose y is at most the row's. Slots
-    come first in every array, sets last, so each step is one call on contiguous rows.
-    """
-    r = t.shape[1]
-    index = slot * r
-    index += owner
-    grid = np.empty((2, K + 1, r))
-    grid[0] = t[0]
-    grid[1] = t[2]
-    grid.put(index + _ROWS2 * ((K + 1) * r), limit[:, 0:3:2].T)
-    x, z = grid
-    rows = np.empty((K + 1, r), dtype=np.int16 if len(y_values) < (1 << 15) else np.int32)
-    rows[...] = t_y
-    rows.put(index, y)
-    y_lines = rows.copy()
-    y_lines.sort(axis=0)
-    heights = _WORKSPACE.get(K * K * r).reshape(K, K, r)
-    np.multiply(rows[:K, None] <= y_lines[None, :K], (t[2] - z[:K])[:, None], out=heights)
-    for previous, current in pairwise(heights):
-        np.maximum(current, previous, out=current)
-    areas = np.einsum("abs,as->bs", heights, x[1:] - x[:-1])
-    y_lines = y_values.take(y_lines)
-    areas *= y_lines[1:] - y_lines[:-1]
-    covered: np.ndarray = np.add.reduce(areas, axis=0)
+    k = size.take(owner)  # run length of every line
+    run = np.repeat(np.arange(pairs), k)  # the line of every cell
+    run_start = k.cumsum() - k
+    first_pair = ends.take(owner) - k - run_start
+    slot = np.repeat(first_pair, k)
+    slot += np.arange(cells)  # the pair standing for the cell's column
+    y, z = limit[1:].take(slot, axis=1)
+    key = np.where(y <= line.take(run), z, n)  # n: nothing covers, the height comes out <= 0
+    shift = run * (n + 1)  # later runs lie below earlier ones: the minimum restarts
+    key -= shift
+    np.minimum.accumulate(key, out=key)
+    key += shift
+    heights = t[2].take(owner).take(run)
+    heights -= sorted_values[2].take(key)
+    np.maximum(heights, 0.0, out=heights)
+    heights *= dx.take(slot)
+    areas = np.bincount(run, weights=heights, minlength=pairs)  # sums in order
+    areas *= dy
+    covered: np.ndarray = np.bincount(owner, weights=areas, minlength=n)
     return covered
 
 
