@@ -86,19 +86,21 @@ _NO_BIT = np.int64((1 << 62) - 1)  # -1023 & _NO_BIT is far above every position
 
 
 class _Workspace(threading.local):
-    """One float buffer per thread for the grids: a fresh array of a few hundred kB in every
-    call would be mapped and page-faulted anew each time (allocations that large bypass the
-    heap), which costs more than the arithmetic on it."""
+    """One buffer per thread and dtype for the cells: fresh arrays of a few hundred kB in
+    every call would be mapped and page-faulted anew each time (allocations that large
+    bypass the heap), which costs more than the arithmetic on them."""
 
     def __init__(self) -> None:
-        self.buffer = np.empty(0)
+        self.buffers: dict[str, np.ndarray] = {}
 
-    def get(self, size: int) -> np.ndarray:
+    def get(self, size: int, dtype: type[np.generic]) -> np.ndarray:
         if size > _WORKSPACE_CELLS:
-            return np.empty(size)
-        if len(self.buffer) < size:
-            self.buffer = np.empty(size)
-        return self.buffer[:size]
+            return np.empty(size, dtype=dtype)
+        key = np.dtype(dtype).char
+        buffer = self.buffers.get(key)
+        if buffer is None or len(buffer) < size:
+            buffer = self.buffers[key] = np.empty(size, dtype=dtype)
+        return buffer[:size]
 
 
 _WORKSPACE_CELLS = 1 << 20  # at most 8 MB kept per thread
@@ -311,54 +313,73 @@ def _cells_covered(
 ) -> np.ndarray:
     """Volume of every box [p, t) covered by its limit set, cell by cell.
 
-    The pairs (owner, source) are sorted by owner and then by the source's x. A set of k
+    The pairs (owner, source) come sorted by owner and then by the source's x. A set of k
     points has k x k cells: column a is the x-interval from its a-th point to the next (or
     to t_x), line b the y-interval from its b-th lowest y to the next (or to t_y). The height
-    covered over cell (a, b) is t_z minus the lowest z of the points a' <= a whose y is at
-    most line b's. Every (set, line) is one run of k cells in x's order, all runs laid end to
-    end, so the running minimum is one accumulate of z positions shifted by run; sums run in
-    x's order within a line and in y's order within a set (those of the padded grids).
+    covered over cell (a, b) is the running maximum along a of the heights t_z - z of the
+    points whose y is at most line b's. The cells are stored column by column, each column
+    holding the lines of the sets with more than a points: with the sets in decreasing size
+    those are a prefix, so the running maximum is one call per column on contiguous cells.
+    Sums run along a within a line and along y within a set, as on padded grids.
     """
     n = len(size)
     pairs = len(owner)
-    ends = size.cumsum()
-    sets = size.nonzero()[0]
-    last = ends.take(sets) - 1  # the last pair of every set
+    # Set sizes are below 1024 (cells <= _GRID_CELLS): as int16 the stable sort is a radix sort.
+    k = size.astype(np.int16).take(owner)
+    by_size = np.negative(k).argsort(kind="stable")  # a set's pairs stay together, by x
+    owner = owner.take(by_size)
+    source = source.take(by_size)
+    k = k.take(by_size)
+    last = np.empty(pairs, dtype=bool)
+    last[-1] = True
+    np.not_equal(owner[1:], owner[:-1], out=last[:-1])
+    last = last.nonzero()[0]  # the last pair of every set
+    start = last - k.take(last) + 1
+    start = np.repeat(start, k.take(last))  # the first pair of every pair's set
+    last_owner = owner.take(last)
     # Positions of the limit points in the orders of x, y and z.
     limit = np.maximum(position[:3].take(source, axis=1), position[:3].take(owner, axis=1))
+    values = np.empty((3, pairs))  # per pair: y position, height t_z - z, width to the next x
+    values[0] = limit[1]
+    np.subtract(t[2].take(owner), sorted_values[2].take(limit[2]), out=values[1])
     x = sorted_values[0].take(limit[0])
     x_next = np.empty(pairs)
     x_next[:-1] = x[1:]
-    x_next[last] = t[0].take(sets)
-    dx = x_next - x
-    # Lines: the y positions of every set in increasing order (owner first in the keys).
-    base = owner * (n + 1)
+    x_next[last] = t[0].take(last_owner)
+    np.subtract(x_next, x, out=values[2])
+    # Lines: the y positions of every set in increasing order (the set's start in the keys).
+    base = start * (n + 1)
     line = base + limit[1]
     line.sort()
     line -= base
-    line_next = np.empty(pairs, dtype=line.dtype)
+    line_next = np.empty_like(line)
     line_next[:-1] = line[1:]
-    line_next[last] = cut[1].take(sets)
+    line_next[last] = cut[1].take(last_owner)
     y_values = sorted_values[1]
     dy = y_values.take(line_next) - y_values.take(line)
 
-    k = size.take(owner)  # run length of every line
-    run = np.repeat(np.arange(pairs), k)  # the line of every cell
-    run_start = k.cumsum() - k
-    first_pair = ends.take(owner) - k - run_start
-    slot = np.repeat(first_pair, k)
-    slot += np.arange(cells)  # the pair standing for the cell's column
-    y, z = limit[1:].take(slot, axis=1)
-    key = np.where(y <= line.take(run), z, n)  # n: nothing covers, the height comes out <= 0
-    shift = run * (n + 1)  # later runs lie below earlier ones: the minimum restarts
-    key -= shift
-    np.minimum.accumulate(key, out=key)
-    key += shift
-    heights = t[2].take(owner).take(run)
-    heights -= sorted_values[2].take(key)
-    np.maximum(heights, 0.0, out=heights)
-    heights *= dx.take(slot)
-    areas = np.bincount(run, weights=heights, minlength=pairs)  # sums in order
+    K = int(k[0])
+    width = pairs - np.bincount(k, minlength=K + 1).cumsum()[:K]  # lines with more than a points
+    widths = width.tolist()
+    bounds = [0, *width.cumsum().tolist()]
+    # Every cell's pair (the set's a-th by x), its y, height and width, and its line's y.
+    index = _WORKSPACE.get(cells + K * pairs, np.intp)
+    shifted = index[cells:].reshape(K, pairs)
+    np.add(start, np.arange(K)[:, None], out=shifted)  # row a: the a-th pair of every line's set
+    slot = np.concatenate([shifted[a, :w] for a, w in enumerate(widths)], out=index[:cells])
+    floats = _WORKSPACE.get(4 * cells, np.float64).reshape(4, cells)
+    cell = values.take(slot, axis=1, out=floats[:3], mode="clip")
+    line_values = line.astype(np.float64)
+    np.concatenate([line_values[:w] for w in widths], out=floats[3])
+    covers = np.less_equal(cell[0], floats[3], out=_WORKSPACE.get(cells, np.bool_))
+    heights = np.multiply(cell[1], covers, out=cell[1])  # of the points within the line's y
+    for a in range(1, K):
+        current = heights[bounds[a] : bounds[a] + widths[a]]
+        np.maximum(current, heights[bounds[a - 1] : bounds[a - 1] + widths[a]], out=current)
+    heights *= cell[2]
+    lines = np.arange(pairs)
+    line_of_cell = np.concatenate([lines[:w] for w in widths], out=index[:cells])
+    areas = np.bincount(line_of_cell, weights=heights, minlength=pairs)  # sums in order of a
     areas *= dy
     covered: np.ndarray = np.bincount(owner, weights=areas, minlength=n)
     return covered
