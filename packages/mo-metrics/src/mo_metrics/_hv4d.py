@@ -362,11 +362,11 @@ def _cells_covered(
     width = pairs - np.bincount(k, minlength=K + 1).cumsum()[:K]  # lines with more than a points
     widths = width.tolist()
     bounds = [0, *width.cumsum().tolist()]
-    # Every cell's pair (the set's a-th by x), its y, height and width, and its line's y.
-    index = _WORKSPACE.get(cells + K * pairs, np.intp)
-    shifted = index[cells:].reshape(K, pairs)
-    np.add(start, np.arange(K)[:, None], out=shifted)  # row a: the a-th pair of every line's set
-    slot = np.concatenate([shifted[a, :w] for a, w in enumerate(widths)], out=index[:cells])
+    # Every cell's pair (the a-th by x of its line's set), with its y, height and width, and
+    # the y of the cell's line.
+    index = _WORKSPACE.get(cells, np.intp)
+    slot = np.concatenate([start[:w] for w in widths], out=index)
+    slot += np.repeat(np.arange(K), width)
     floats = _WORKSPACE.get(4 * cells, np.float64).reshape(4, cells)
     cell = values.take(slot, axis=1, out=floats[:3], mode="clip")
     line_values = line.astype(np.float64)
@@ -378,7 +378,7 @@ def _cells_covered(
         np.maximum(current, heights[bounds[a - 1] : bounds[a - 1] + widths[a]], out=current)
     heights *= cell[2]
     lines = np.arange(pairs)
-    line_of_cell = np.concatenate([lines[:w] for w in widths], out=index[:cells])
+    line_of_cell = np.concatenate([lines[:w] for w in widths], out=index)
     areas = np.bincount(line_of_cell, weights=heights, minlength=pairs)  # sums in order of a
     areas *= dy
     covered: np.ndarray = np.bincount(owner, weights=areas, minlength=n)
