@@ -68,9 +68,13 @@ _PAD_RATIO = 4
 _PAD_SLACK = 1 << 15
 
 _X, _Y, _Z, _W = range(4)
-# Table b * 4 + k holds the prefixes of the order of k with bits in the order of b (b < 3).
+# The tables hold the prefixes of the order of k with bits in the order of b, for (b, k) =
+# (x, x), (x, y), (x, z), (x, w), (y, x), (y, z), (y, w), (z, x), (z, y), (z, w): the ten
+# that are read (table b * 4 + k of all twelve pairs, except (y, y) and (z, z)).
+_TABLE_PAIRS = np.array([0, 1, 2, 3, 4, 6, 7, 8, 9, 11])
+_TABLES = len(_TABLE_PAIRS)
 # The cut in c: the prefixes of the two other coordinates and of w, bits in c's order.
-_CUT_TABLES = np.array([[1, 2, 3], [4, 6, 7], [8, 9, 11]])[:, :, None]
+_CUT_TABLES = np.array([[1, 2, 3], [4, 5, 6], [7, 8, 9]])[:, :, None]
 _CUT_ORDERS = np.array([[_Y, _Z, _W], [_X, _Z, _W], [_X, _Y, _W]])
 # Columns read in level one's second pass, bits in x's order, for every point p: the
 # prefixes of x, y, z (up to the cut) and w (up to p) whose intersection is p's limit set;
@@ -168,10 +172,10 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
 
 @lru_cache(maxsize=16)
 def _layout(n: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Index constants for tables of shape (12, n + 1, width): the flat index of word 0 of
-    column r + 1 of every table (shape (3, 4, n), for the scatter), the first column of the
+    """Index constants for tables of shape (10, n + 1, width): the flat index of word 0 of
+    column r + 1 of every table (shape (10, n), for the scatter), the first column of the
     tables of the cuts and of the limit sets, and the first bit of every word."""
-    scatter = np.arange(0, 12 * (n + 1) * width, (n + 1) * width).reshape(3, 4, 1)
+    scatter = np.arange(0, _TABLES * (n + 1) * width, (n + 1) * width)[:, None]
     scatter = scatter + np.arange(width, (n + 1) * width, width)
     first_bit = 64 * np.arange(width)
     constants = (scatter, _CUT_TABLES * (n + 1), _SET_TABLES * (n + 1), first_bit)
@@ -181,14 +185,15 @@ def _layout(n: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
 
 
 def _prefix_tables(position: np.ndarray, order: np.ndarray, w0: int, w1: int) -> np.ndarray:
-    """Bitsets of every prefix of every order, words w0..w1-1: shape (12, n + 1, w1 - w0).
+    """Bitsets of every prefix of every order, words w0..w1-1: shape (10, n + 1, w1 - w0).
 
-    Table b * 4 + k, column r, holds the first r points in the order of k (k = 3 is w, the
-    sweep), bit i standing for the point at position i in the order of b."""
+    The table of (b, k) (see _TABLE_PAIRS), column r, holds the first r points in the order
+    of k (k = 3 is w, the sweep), bit i standing for the point at position i in the order of b."""
     n = position.shape[1]
     width = w1 - w0
     scatter = _layout(n, width)[0]
-    bit = position[:3].take(order, axis=1)  # (b, k, r): b-position of the r-th point in k's
+    # (table, r): the b-position of the r-th point in k's order.
+    bit = position[:3].take(order, axis=1).reshape(12, n).take(_TABLE_PAIRS, axis=0)
     if width * 64 >= n:
         index = scatter + (bit >> 6)
         values = _BITS.take(bit & 63)
@@ -197,7 +202,7 @@ def _prefix_tables(position: np.ndarray, order: np.ndarray, w0: int, w1: int) ->
         inside = (word >= 0) & (word < width)
         index = (scatter + word)[inside]
         values = _BITS.take(bit[inside] & 63)
-    tables = np.zeros((12, n + 1, width), dtype=np.uint64)
+    tables = np.zeros((_TABLES, n + 1, width), dtype=np.uint64)
     tables.put(index, values)
     np.bitwise_or.accumulate(tables, axis=1, out=tables)
     return tables
