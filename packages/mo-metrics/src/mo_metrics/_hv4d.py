@@ -286,23 +286,21 @@ def _zero_rows(words: np.ndarray) -> np.ndarray:
 def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Row and bit index of every set bit of a (rows, words) uint64 array, row-major."""
     width = bits.shape[1]
-    flat = bits.reshape(-1)
-    full = flat.nonzero()[0]  # only the non-zero words are unpacked
-    as_bytes = flat.take(full).astype("<u8", copy=False).view(np.uint8)
-    unpacked = np.unpackbits(as_bytes, bitorder="little")
+    as_bytes = bits.reshape(-1).astype("<u8", copy=False).view(np.uint8)
+    full = as_bytes.view(bool).nonzero()[0]  # only the non-zero bytes are unpacked
+    unpacked = np.unpackbits(as_bytes.take(full), bitorder="little")
     hit = unpacked.view(bool).nonzero()[0]
-    index = full.take(hit >> 6)
-    bit = hit & 63
+    index = full.take(hit >> 3)
+    index <<= 3
+    hit &= 7
+    index += hit  # the bit's index in the whole array
     if width == 1:
-        return index, bit
+        return index >> 6, index & 63
     if width & (width - 1) == 0:  # a power of two: shifts instead of divisions
-        shift = width.bit_length() - 1
-        row = index >> shift
-        index &= width - 1
-    else:
-        row, index = np.divmod(index, width)
-    index <<= 6
-    index += bit
+        row = index >> (width.bit_length() + 5)
+        index &= 64 * width - 1
+        return row, index
+    row, index = np.divmod(index, 64 * width)
     return row, index
 
 
