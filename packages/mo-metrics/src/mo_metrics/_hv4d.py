@@ -87,6 +87,7 @@ _ROWS3 = np.arange(3)[:, None]
 _ROWS4 = np.arange(4)[:, None]
 _BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
 _NO_BIT = np.int64((1 << 62) - 1)  # -1023 & _NO_BIT is far above every position
+_INT16_POINTS = 1 << 15
 
 
 class _Workspace(threading.local):
@@ -342,14 +343,16 @@ def _cells_covered(
     last_owner = owner.take(last)
     # Positions of the limit points in the orders of x, y and z.
     limit = np.maximum(position[:3].take(source, axis=1), position[:3].take(owner, axis=1))
-    values = np.empty((3, pairs))  # per pair: y position, height t_z - z, width to the next x
-    values[0] = limit[1]
-    np.subtract(t[2].take(owner), sorted_values[2].take(limit[2]), out=values[1])
+    # Positions fit in int16 below 2**15 points: the comparisons of y read less memory.
+    small = np.int16 if n < _INT16_POINTS else np.intp
+    y = limit[1].astype(small)
+    values = np.empty((2, pairs))  # per pair: height t_z - z, width to the next x
+    np.subtract(t[2].take(owner), sorted_values[2].take(limit[2]), out=values[0])
     x = sorted_values[0].take(limit[0])
     x_next = np.empty(pairs)
     x_next[:-1] = x[1:]
     x_next[last] = t[0].take(last_owner)
-    np.subtract(x_next, x, out=values[2])
+    np.subtract(x_next, x, out=values[1])
     # Lines: the y positions of every set in increasing order (the set's start in the keys).
     base = start * (n + 1)
     line = base + limit[1]
@@ -370,16 +373,17 @@ def _cells_covered(
     index = _WORKSPACE.get(cells, np.intp)
     slot = np.concatenate([start[:w] for w in widths], out=index)
     slot += np.repeat(np.arange(K), width)
-    floats = _WORKSPACE.get(4 * cells, np.float64).reshape(4, cells)
-    cell = values.take(slot, axis=1, out=floats[:3], mode="clip")
-    line_values = line.astype(np.float64)
-    np.concatenate([line_values[:w] for w in widths], out=floats[3])
-    covers = np.less_equal(cell[0], floats[3], out=_WORKSPACE.get(cells, np.bool_))
-    heights = np.multiply(cell[1], covers, out=cell[1])  # of the points within the line's y
+    cell = values.take(slot, axis=1, out=_WORKSPACE.get(2 * cells, np.float64).reshape(2, -1), mode="clip")
+    ys = _WORKSPACE.get(2 * cells, small)
+    cell_y = y.take(slot, out=ys[:cells], mode="clip")
+    line_y = line.astype(small)
+    line_y = np.concatenate([line_y[:w] for w in widths], out=ys[cells:])
+    covers = np.less_equal(cell_y, line_y, out=_WORKSPACE.get(cells, np.bool_))
+    heights = np.multiply(cell[0], covers, out=cell[0])  # of the points within the line's y
     for a in range(1, K):
         current = heights[bounds[a] : bounds[a] + widths[a]]
         np.maximum(current, heights[bounds[a - 1] : bounds[a - 1] + widths[a]], out=current)
-    heights *= cell[2]
+    heights *= cell[1]
     lines = np.arange(pairs)
     line_of_cell = np.concatenate([lines[:w] for w in widths], out=index)
     areas = np.bincount(line_of_cell, weights=heights, minlength=pairs)  # sums in order of a
