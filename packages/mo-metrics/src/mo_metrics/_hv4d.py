@@ -63,9 +63,11 @@ _TABLE_CELLS = 1 << 12
 _GRID_CELLS = 1 << 20
 # Drop face-dominated limit points when the limit sets hold this many points per set on average.
 _PRUNE_RATIO = 2
-# Pad all sets to the largest while that wastes at most this factor (plus _PAD_SLACK cells).
-_PAD_RATIO = 4
-_PAD_SLACK = 1 << 15
+# One grid with every set padded to the largest costs fewer calls but a few ns per padded
+# cell, the cells of the sets alone some 5 times more per cell: pad while the padded grid
+# holds at most _PAD_RATIO times the cells plus _PAD_SLACK (measured from n = 25 to 300).
+_PAD_RATIO = 5
+_PAD_SLACK = 10_000
 
 _X, _Y, _Z, _W = range(4)
 # The tables hold the prefixes of the order of k with bits in the order of b, for (b, k) =
@@ -167,7 +169,12 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
     if cells > _GRID_CELLS:
         covered = _covered_by_limit_sets(P, sorted_values, owner, source, cut)
     else:
-        covered = _cells_covered(t, cut, sorted_values, position, owner, source, size, cells)
+        K = int(size.max())
+        # Few cells lost to padding: one padded grid for all sets takes the fewest calls.
+        if n * K * K <= _PAD_RATIO * cells + _PAD_SLACK:
+            covered = _padded_covered(t, cut, sorted_values, position, owner, source, size, K)
+        else:
+            covered = _cells_covered(t, cut, sorted_values, position, owner, source, size, cells)
     return float(depth @ (boxes - covered))
 
 
@@ -303,6 +310,52 @@ def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return row, index
     row, index = np.divmod(index, 64 * width)
     return row, index
+
+
+def _padded_covered(
+    t: np.ndarray,
+    cut: np.ndarray,
+    sorted_values: np.ndarray,
+    position: np.ndarray,
+    owner: np.ndarray,
+    source: np.ndarray,
+    size: np.ndarray,
+    K: int,
+) -> np.ndarray:
+    """The covered volumes of :func:`_cells_covered` on one grid, every set padded to K points.
+
+    Slot a of set s holds its a-th point by x; unused slots (and one more after the last) hold
+    the box's upper corner t, which covers nothing. Slots come first in every array, sets
+    last, so each step is one call on contiguous rows: the heights of column a, line b of
+    every set, then their running maximum along a, one call per column.
+    """
+    n = len(size)
+    start = size.cumsum()
+    start -= size
+    index = np.arange(len(owner)) - start.take(owner)  # the pair's slot in its set
+    index *= n
+    index += owner
+    limit = np.maximum(position[:3].take(source, axis=1), position[:3].take(owner, axis=1))
+    grid = np.empty((2, K + 1, n))
+    grid[0] = t[0]
+    grid[1] = t[2]
+    grid[0].put(index, sorted_values[0].take(limit[0]))
+    grid[1].put(index, sorted_values[2].take(limit[2]))
+    x, z = grid
+    rows = np.empty((K + 1, n), dtype=np.int16 if n < _INT16_POINTS else np.intp)
+    rows[...] = cut[1]
+    rows.put(index, limit[1])
+    y_lines = rows.copy()
+    y_lines.sort(axis=0)
+    heights = _WORKSPACE.get(K * K * n, np.float64).reshape(K, K, n)
+    np.multiply(rows[:K, None] <= y_lines[None, :K], (t[2] - z[:K])[:, None], out=heights)
+    for previous, current in pairwise(heights):
+        np.maximum(current, previous, out=current)
+    areas = np.einsum("abs,as->bs", heights, x[1:] - x[:-1])
+    y_lines = sorted_values[1].take(y_lines)
+    areas *= y_lines[1:] - y_lines[:-1]
+    covered: np.ndarray = np.add.reduce(areas, axis=0)
+    return covered
 
 
 def _cells_covered(
