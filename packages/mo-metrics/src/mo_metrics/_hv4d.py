@@ -59,6 +59,7 @@ __all__ = ["hypervolume_4d"]
 # Columns x words of one prefix table (12 of them, 8 bytes a word); more points are done a
 # chunk of words at a time, keeping the tables and their gathered rows in a few hundred kB.
 _TABLE_CELLS = 1 << 12
+_CHUNK_WORDS = 15  # at most, so that the lowest cut's bit arithmetic stays negative
 # The grids of all limit sets hold at most this many cells; larger sets go to _set_volumes.
 _GRID_CELLS = 1 << 20
 # Drop face-dominated limit points when the limit sets hold this many points per set on average.
@@ -80,15 +81,16 @@ _CUT_TABLES = np.array([[1, 2, 3], [4, 5, 6], [7, 8, 9]])[:, :, None]
 _CUT_ORDERS = np.array([[_Y, _Z, _W], [_X, _Z, _W], [_X, _Y, _W]])
 # Columns read in level one's second pass, bits in x's order, for every point p: the
 # prefixes of x, y, z (up to the cut) and w (up to p) whose intersection is p's limit set;
-# then the prefixes of x, y and z up to p (its face points in each coordinate); then, for
-# the face points of c, those of the two other coordinates (the points p can dominate).
-_SET_TABLES = np.array([0, 1, 2, 3, 0, 1, 2, 1, 0, 0, 2, 2, 1])[:, None]
-_SET_ORDERS = np.array([_W, _X, _Y, _Z, _Y, _X, _X, _Z, _Z, _Y])
+# then the prefixes of x, y and z up to p (its face points in each coordinate) and again of
+# x and y, so that rows 5:8 and 6:9 pair the two coordinates other than c for c = x, y, z
+# (the points that a face point of c can dominate).
+_SET_TABLES = np.array([0, 1, 2, 3, 0, 1, 2, 0, 1])[:, None]
+_SET_ORDERS = np.array([_W, _X, _Y, _Z, _X, _Y])
 _ROWS2 = np.arange(2)[:, None]
 _ROWS3 = np.arange(3)[:, None]
 _ROWS4 = np.arange(4)[:, None]
 _BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
-_NO_BIT = np.int64((1 << 62) - 1)  # -1023 & _NO_BIT is far above every position
+_NO_BIT = np.int64((1 << 62) - 1)  # a negative number & _NO_BIT is far above every position
 _INT16_POINTS = 1 << 15
 
 
@@ -133,7 +135,7 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
     position.put(order + _ROWS4 * n, order[3])
 
     words = (n + 63) >> 6
-    step = max(1, _TABLE_CELLS // (n + 1))
+    step = max(1, min(_CHUNK_WORDS, _TABLE_CELLS // (n + 1)))
     chunks = [(w, min(words, w + step)) for w in range(0, words, step)]
     tables = _prefix_tables(position, order, *chunks[0])
     cut = _lowest_cuts(tables, position, chunks[0][0])
@@ -185,7 +187,7 @@ def _layout(n: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     tables of the cuts and of the limit sets, and the first bit of every word."""
     scatter = np.arange(0, _TABLES * (n + 1) * width, (n + 1) * width)[:, None]
     scatter = scatter + np.arange(width, (n + 1) * width, width)
-    first_bit = 64 * np.arange(width)
+    first_bit = 64 * np.arange(width) - 1023  # less the exponent bias
     constants = (scatter, _CUT_TABLES * (n + 1), _SET_TABLES * (n + 1), first_bit)
     for constant in constants:
         constant.flags.writeable = False
@@ -222,20 +224,22 @@ def _lowest_cuts(tables: np.ndarray, position: np.ndarray, w0: int) -> np.ndarra
     _, columns, width = tables.shape
     n = columns - 1
     _, cut_tables, _, first_bit = _layout(n, width)
-    first_bit = first_bit + 64 * w0
     rows = tables.reshape(-1, width).take(cut_tables + position[_CUT_ORDERS], axis=0)
     cutters = np.bitwise_and.reduce(rows, axis=1)  # (c, n, words)
     lowest = -cutters
     lowest &= cutters  # the lowest set bit of every word, as a power of two
     # Its index b is the exponent of its (exact) conversion to float: the exponent field is
-    # 1023 + b, and 0 for a word without bits, which the mask sends far above every position.
+    # 1023 + b, and 0 for a word without bits. first_bit holds the first bit of each word of
+    # the chunk less 1023; chunks have fewer than 16 words, so a word without bits stays
+    # negative, which the mask sends far above every position.
     bit = lowest.astype(np.float64).view(np.int64) >> 52
-    bit -= 1023
-    bit &= _NO_BIT
     bit += first_bit
+    bit &= _NO_BIT
     cut: np.ndarray = bit[:, :, 0]
     for w in range(1, width):
         np.minimum(cut, bit[:, :, w], out=cut)
+    if w0:
+        cut += 64 * w0
     np.minimum(cut, n, out=cut)
     return cut
 
@@ -256,7 +260,7 @@ def _limit_sets(
     set_tables = _layout(n, width)[2]
     lengths = np.concatenate([cut, position[_SET_ORDERS]])
     lengths += set_tables
-    rows = tables.reshape(-1, width).take(lengths, axis=0)  # (13, n, words)
+    rows = tables.reshape(-1, width).take(lengths, axis=0)  # (9, n, words)
     members = np.bitwise_and.reduce(rows[:4], axis=0)
     owner, x = _set_bits(members)
     source = order[0].take(x + 64 * w0)
@@ -266,7 +270,7 @@ def _limit_sets(
         # Pair (p, q) is dominated when a face point of p in some coordinate c comes before q
         # in the two other coordinates; one coordinate at a time keeps the arrays small.
         faces = rows[4:7] & members
-        dominates = rows[7:10] & rows[10:]
+        dominates = rows[5:8] & rows[6:9]
         hit = faces[0].take(owner, axis=0)
         hit &= dominates[0].take(source, axis=0)
         for c in (1, 2):
