@@ -92,6 +92,7 @@ _ROWS4 = np.arange(4)[:, None]
 _BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
 _NO_BIT = np.int64((1 << 62) - 1)  # a negative number & _NO_BIT is far above every position
 _INT16_POINTS = 1 << 15
+_MINUS = -np.arange(1 << 10, dtype=np.int16)  # 0, -1, -2, ...: set sizes are below 1024
 
 
 class _Workspace(threading.local):
@@ -386,23 +387,22 @@ def _cells_covered(
     n = len(size)
     pairs = len(owner)
     # Set sizes are below 1024 (cells <= _GRID_CELLS): as int16 the stable sort is a radix sort.
-    k = size.astype(np.int16).take(owner)
-    by_size = np.negative(k).argsort(kind="stable")  # a set's pairs stay together, by x
+    fewer = np.negative(size.astype(np.int16)).take(owner)  # minus the size of the pair's set
+    by_size = fewer.argsort(kind="stable")  # a set's pairs stay together, by x
     owner = owner.take(by_size)
     source = source.take(by_size)
-    k = k.take(by_size)
+    fewer = fewer.take(by_size)
     last = np.empty(pairs, dtype=bool)
     last[-1] = True
     np.not_equal(owner[1:], owner[:-1], out=last[:-1])
     last = last.nonzero()[0]  # the last pair of every set
-    start = last - k.take(last) + 1
-    start = np.repeat(start, k.take(last))  # the first pair of every pair's set
+    k = np.negative(fewer.take(last))
+    lines = np.empty((3, pairs), dtype=np.intp)  # per line: its set's first pair, y, index
+    start = lines[0]
+    start[:] = (last + 1 - k).repeat(k)
     last_owner = owner.take(last)
     # Positions of the limit points in the orders of x, y and z.
     limit = np.maximum(position[:3].take(source, axis=1), position[:3].take(owner, axis=1))
-    # Positions fit in int16 below 2**15 points: the comparisons of y read less memory.
-    small = np.int16 if n < _INT16_POINTS else np.intp
-    y = limit[1].astype(small)
     values = np.empty((2, pairs))  # per pair: height t_z - z, width to the next x
     np.subtract(t[2].take(owner), sorted_values[2].take(limit[2]), out=values[0])
     x = sorted_values[0].take(limit[0])
@@ -411,8 +411,9 @@ def _cells_covered(
     x_next[last] = t[0].take(last_owner)
     np.subtract(x_next, x, out=values[1])
     # Lines: the y positions of every set in increasing order (the set's start in the keys).
+    line = lines[1]
     base = start * (n + 1)
-    line = base + limit[1]
+    np.add(base, limit[1], out=line)
     line.sort()
     line -= base
     line_next = np.empty_like(line)
@@ -420,30 +421,27 @@ def _cells_covered(
     line_next[last] = cut[1].take(last_owner)
     y_values = sorted_values[1]
     dy = y_values.take(line_next) - y_values.take(line)
+    lines[2] = np.arange(pairs)
 
     K = int(k[0])
-    width = pairs - np.bincount(k, minlength=K + 1).cumsum()[:K]  # lines with more than a points
+    width = fewer.searchsorted(_MINUS[:K])  # lines with more than a points, a = 0, 1, ...
     widths = width.tolist()
     bounds = [0, *width.cumsum().tolist()]
-    # Every cell's pair (the a-th by x of its line's set), with its y, height and width, and
-    # the y of the cell's line.
-    index = _WORKSPACE.get(cells, np.intp)
-    slot = np.concatenate([start[:w] for w in widths], out=index)
-    slot += np.repeat(np.arange(K), width)
+    # Every cell's line: its set's first pair, its y and its index; then the cell's pair (the
+    # a-th by x of the line's set) with its height, width and y.
+    index = _WORKSPACE.get(4 * cells, np.intp).reshape(4, cells)
+    per_cell = np.concatenate([lines[:, :w] for w in widths], axis=1, out=index[:3])
+    slot = per_cell[0]
+    slot += np.arange(K).repeat(width)
     cell = values.take(slot, axis=1, out=_WORKSPACE.get(2 * cells, np.float64).reshape(2, -1), mode="clip")
-    ys = _WORKSPACE.get(2 * cells, small)
-    cell_y = y.take(slot, out=ys[:cells], mode="clip")
-    line_y = line.astype(small)
-    line_y = np.concatenate([line_y[:w] for w in widths], out=ys[cells:])
-    covers = np.less_equal(cell_y, line_y, out=_WORKSPACE.get(cells, np.bool_))
+    cell_y = limit[1].take(slot, out=index[3], mode="clip")
+    covers = np.less_equal(cell_y, per_cell[1], out=_WORKSPACE.get(cells, np.bool_))
     heights = np.multiply(cell[0], covers, out=cell[0])  # of the points within the line's y
     for a in range(1, K):
         current = heights[bounds[a] : bounds[a] + widths[a]]
         np.maximum(current, heights[bounds[a - 1] : bounds[a - 1] + widths[a]], out=current)
     heights *= cell[1]
-    lines = np.arange(pairs)
-    line_of_cell = np.concatenate([lines[:w] for w in widths], out=index)
-    areas = np.bincount(line_of_cell, weights=heights, minlength=pairs)  # sums in order of a
+    areas = np.bincount(per_cell[2], weights=heights, minlength=pairs)  # sums in order of a
     areas *= dy
     covered: np.ndarray = np.bincount(owner, weights=areas, minlength=n)
     return covered
