@@ -101,15 +101,14 @@ class _Workspace(threading.local):
     bypass the heap), which costs more than the arithmetic on them."""
 
     def __init__(self) -> None:
-        self.buffers: dict[str, np.ndarray] = {}
+        self.buffers: dict[type[np.generic], np.ndarray] = {}
 
     def get(self, size: int, dtype: type[np.generic]) -> np.ndarray:
         if size > _WORKSPACE_CELLS:
             return np.empty(size, dtype=dtype)
-        key = np.dtype(dtype).char
-        buffer = self.buffers.get(key)
+        buffer = self.buffers.get(dtype)
         if buffer is None or len(buffer) < size:
-            buffer = self.buffers[key] = np.empty(size, dtype=dtype)
+            buffer = self.buffers[dtype] = np.empty(size, dtype=dtype)
         return buffer[:size]
 
 
