@@ -92,6 +92,9 @@ _ROWS4 = np.arange(4)[:, None]
 _BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
 _NO_BIT = np.int64((1 << 62) - 1)  # a negative number & _NO_BIT is far above every position
 _INT16_POINTS = 1 << 15
+# The cells of the limit sets are done in blocks of about this many (whole sets): a few MB of
+# cells at once would spill out of the cache.
+_BLOCK_CELLS = 1 << 14
 _MINUS = -np.arange(1 << 10, dtype=np.int16)  # 0, -1, -2, ...: set sizes are below 1024
 
 
@@ -420,9 +423,39 @@ def _cells_covered(
     line_next[last] = cut[1].take(last_owner)
     y_values = sorted_values[1]
     dy = y_values.take(line_next) - y_values.take(line)
-    lines[2] = np.arange(pairs)
+    if cells <= _BLOCK_CELLS:
+        lines[2] = np.arange(pairs)
+        areas = _line_areas(lines, values, limit[1], fewer, cells)
+    else:  # the largest sets first, whole sets in blocks that stay in the cache
+        set_cells = k.astype(np.intp)
+        set_cells *= set_cells
+        set_cells = set_cells.cumsum()
+        # A block ends with the set that reaches the next multiple of _BLOCK_CELLS cells.
+        ends = set_cells.searchsorted(np.arange(_BLOCK_CELLS, cells, _BLOCK_CELLS)) + 1
+        ends = [*np.unique(ends[ends < len(k)]).tolist(), len(k)]
+        set_cells = [0, *set_cells.take(np.array(ends) - 1).tolist()]
+        line_ends = [0, *(last.take(np.array(ends) - 1) + 1).tolist()]
+        areas = np.empty(pairs)
+        for i in range(len(ends)):
+            l0, l1 = line_ends[i], line_ends[i + 1]
+            lines[2, l0:l1] = np.arange(l1 - l0)
+            block = _line_areas(
+                lines[:, l0:l1], values, limit[1], fewer[l0:l1], set_cells[i + 1] - set_cells[i]
+            )
+            areas[l0:l1] = block
+    areas *= dy
+    covered: np.ndarray = np.bincount(owner, weights=areas, minlength=n)
+    return covered
 
-    K = int(k[0])
+
+def _line_areas(
+    lines: np.ndarray, values: np.ndarray, y: np.ndarray, fewer: np.ndarray, cells: int
+) -> np.ndarray:
+    """Covered area of every line (sum over its cells of height times width, in order of a)
+    of whole sets given in decreasing size: ``lines`` holds per line its set's first pair,
+    its y and its index here; ``values`` the height and width of every pair, ``y`` its y;
+    ``fewer`` minus the size of every line's set."""
+    K = -int(fewer[0])
     width = fewer.searchsorted(_MINUS[:K])  # lines with more than a points, a = 0, 1, ...
     widths = width.tolist()
     bounds = [0, *width.cumsum().tolist()]
@@ -433,17 +466,15 @@ def _cells_covered(
     slot = per_cell[0]
     slot += np.arange(K).repeat(width)
     cell = values.take(slot, axis=1, out=_WORKSPACE.get(2 * cells, np.float64).reshape(2, -1), mode="clip")
-    cell_y = limit[1].take(slot, out=index[3], mode="clip")
+    cell_y = y.take(slot, out=index[3], mode="clip")
     covers = np.less_equal(cell_y, per_cell[1], out=_WORKSPACE.get(cells, np.bool_))
     heights = np.multiply(cell[0], covers, out=cell[0])  # of the points within the line's y
     for a in range(1, K):
         current = heights[bounds[a] : bounds[a] + widths[a]]
         np.maximum(current, heights[bounds[a - 1] : bounds[a - 1] + widths[a]], out=current)
     heights *= cell[1]
-    areas = np.bincount(per_cell[2], weights=heights, minlength=pairs)  # sums in order of a
-    areas *= dy
-    covered: np.ndarray = np.bincount(owner, weights=areas, minlength=n)
-    return covered
+    areas: np.ndarray = np.bincount(per_cell[2], weights=heights, minlength=lines.shape[1])
+    return areas
 
 
 def _covered_by_limit_sets(
