@@ -187,10 +187,12 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
 def _layout(n: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Index constants for tables of shape (10, n + 1, width): the flat index of word 0 of
     column r + 1 of every table (shape (10, n), for the scatter), the first column of the
-    tables of the cuts and of the limit sets, and the first bit of every word."""
+    tables of the cuts and of the limit sets, and the first bit of every word (less the
+    exponent bias, in the shape of the cuts' words: a broadcast along the short last axis
+    would cost more than the addition)."""
     scatter = np.arange(0, _TABLES * (n + 1) * width, (n + 1) * width)[:, None]
     scatter = scatter + np.arange(width, (n + 1) * width, width)
-    first_bit = 64 * np.arange(width) - 1023  # less the exponent bias
+    first_bit = np.broadcast_to(64 * np.arange(width) - 1023, (3, n, width)).copy()
     constants = (scatter, _CUT_TABLES * (n + 1), _SET_TABLES * (n + 1), first_bit)
     for constant in constants:
         constant.flags.writeable = False
