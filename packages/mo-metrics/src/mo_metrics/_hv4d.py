@@ -1,4 +1,4 @@
-"""Exact 4-D hypervolume: the HV4D sweep, vectorised with prefix bitsets and padded dense grids.
+"""Exact 4-D hypervolume: the HV4D sweep, vectorised with prefix bitsets and dense grids.
 
 Sorted by the fourth objective w, the hypervolume is the sum over points p of (ref_w - w_p)
 times p's exclusive 3-D volume against the points before it (the sweep of HV4D, Guerreiro and
@@ -9,10 +9,11 @@ Level one asks, for every p at once, questions of one shape: which earlier point
 p (or before some bound) in the orders of x, y and z. Each answer is an intersection of
 prefixes of the four orders (w's order is the sweep's), so the n + 1 prefixes of every order
 are stored as bitsets, one uint64 word per 64 points, with the bits laid out in the order of x,
-y or z: twelve tables built by one scatter and one cumulative OR. A question is then a gather
-of table rows and a bitwise AND of n / 64 words per point, for all points in one call.
-Positions in each order are ordinal, equal values in the order of the sweep, so for an
-earlier point "before p in the order of c" is exactly "no worse than p in c".
+y or z: ten tables (the prefixes of y and of z in their own bit order are never read) built by
+one scatter and one cumulative OR. A question is then a gather of table rows and a bitwise AND
+of n / 64 words per point, for all points in one call. Positions in each order are ordinal,
+equal values in the order of the sweep, so for an earlier point "before p in the order of c"
+is exactly "no worse than p in c".
 
 - Improvable box: an earlier q no worse than p in two coordinates d and e cuts p's box at
   max(q_c, p_c) in the third; everything outside the box [p, t) so cut is covered. The cutters
@@ -22,7 +23,8 @@ earlier point "before p in the order of c" is exactly "no worse than p in c".
   nothing; when more than a quarter of the points are, they are dropped and the sweep starts
   again.
 - Limit set: the earlier points before t in x, y and z, bits in x's order, so every set comes
-  out sorted by x when the bits are read out (only the non-zero words are unpacked).
+  out sorted by x when the bits are read out (only the non-zero bytes are unpacked: a long
+  scan for the set bits costs more than the few calls that skip the empty bytes).
 - Face pruning: a limit point whose source q' is no worse than p in c (a *face point*)
   dominates the limit point of every q with q'_a <= q_a and q'_b <= q_b in the other two
   coordinates, as max(., p) is monotone. Bitsets of "before p in c" (within p's set) and of
@@ -31,17 +33,24 @@ earlier point "before p in the order of c" is exactly "no worse than p in c".
   leaves a handful of points in each.
 
 Level two computes the 3-D hypervolume of every limit set at once on dense grids: a set of k
-points gets a k x k grid over its own sorted x and y holding the largest height t_z - z
-covering each cell (a running maximum along x, one call per x-slot for all sets), every set
-padded to the size K of the largest in one (K, K, n) array, slots first and sets last so that
-each step is one call on contiguous rows (sets of very different sizes are padded by size
-class instead). The grid lives in a per-thread buffer: a fresh array of a few hundred kB in
-every call would bypass the heap and be page-faulted anew each time, which costs more than
-the arithmetic on it. Sets too large for grids go to the general limit-set machinery of
+points has k x k cells over its own sorted x (columns) and y (lines) holding the largest
+height t_z - z covering each cell, a running maximum along x of the heights of the points low
+enough in y; a line's area sums its cells along x, a set's volume its lines along y. When the
+sets have similar sizes, every set is padded to the size K of the largest in one (K, K, n)
+array, slots first and sets last, so that each step is one call on contiguous rows. Otherwise
+(a few large sets would make most of such a grid padding) only the real cells are stored,
+column by column: with the sets in decreasing size, the lines of the sets with more than a
+points are a prefix of all lines, so the running maximum is again one call per column, on
+contiguous cells, and the sums go in the same order as on the padded grid (the results are the
+same to the bit). Large inputs are done a block of whole sets at a time, so that the cells stay
+in the cache. The cells live in per-thread buffers: fresh arrays of a few hundred kB in every
+call would bypass the heap and be page-faulted anew each time, which costs more than the
+arithmetic on them. Sets too large for grids go to the general limit-set machinery of
 :mod:`mo_metrics._limit_sets`. With more than a few hundred points the tables are built a
 chunk of words at a time (face points then prune only within their chunk).
 
-Everything is a fixed number of numpy calls per chunk, plus one per x-slot of the grids.
+Everything is a fixed number of numpy calls per chunk and per block of cells, plus one per
+column of the grids.
 """
 
 from __future__ import annotations
@@ -56,7 +65,7 @@ from mo_metrics._limit_sets import _set_volumes
 
 __all__ = ["hypervolume_4d"]
 
-# Columns x words of one prefix table (12 of them, 8 bytes a word); more points are done a
+# Columns x words of one prefix table (10 of them, 8 bytes a word); more points are done a
 # chunk of words at a time, keeping the tables and their gathered rows in a few hundred kB.
 _TABLE_CELLS = 1 << 12
 _CHUNK_WORDS = 15  # at most, so that the lowest cut's bit arithmetic stays negative
@@ -86,22 +95,20 @@ _CUT_ORDERS = np.array([[_Y, _Z, _W], [_X, _Z, _W], [_X, _Y, _W]])
 # (the points that a face point of c can dominate).
 _SET_TABLES = np.array([0, 1, 2, 3, 0, 1, 2, 0, 1])[:, None]
 _SET_ORDERS = np.array([_W, _X, _Y, _Z, _X, _Y])
-_ROWS2 = np.arange(2)[:, None]
 _ROWS3 = np.arange(3)[:, None]
 _ROWS4 = np.arange(4)[:, None]
 _BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
 _NO_BIT = np.int64((1 << 62) - 1)  # a negative number & _NO_BIT is far above every position
-_INT16_POINTS = 1 << 15
+_INT16 = 1 << 15  # positions and set sizes below this fit in int16
 # The cells of the limit sets are done in blocks of about this many (whole sets): a few MB of
 # cells at once would spill out of the cache.
 _BLOCK_CELLS = 1 << 14
-_MINUS = -np.arange(1 << 10, dtype=np.int16)  # 0, -1, -2, ...: set sizes are below 1024
 
 
 class _Workspace(threading.local):
-    """One buffer per thread and dtype for the cells: fresh arrays of a few hundred kB in
-    every call would be mapped and page-faulted anew each time (allocations that large
-    bypass the heap), which costs more than the arithmetic on them."""
+    """One buffer per thread and dtype for the grids and cells: fresh arrays of a few
+    hundred kB in every call would be mapped and page-faulted anew each time (allocations
+    that large bypass the heap), which costs more than the arithmetic on them."""
 
     def __init__(self) -> None:
         self.buffers: dict[type[np.generic], np.ndarray] = {}
@@ -175,11 +182,10 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
         covered = _covered_by_limit_sets(P, sorted_values, owner, source, cut)
     else:
         K = int(size.max())
-        # Few cells lost to padding: one padded grid for all sets takes the fewest calls.
-        if n * K * K <= _PAD_RATIO * cells + _PAD_SLACK:
+        if n * K * K <= _PAD_RATIO * cells + _PAD_SLACK:  # little padding: one grid
             covered = _padded_covered(t, cut, sorted_values, position, owner, source, size, K)
         else:
-            covered = _cells_covered(t, cut, sorted_values, position, owner, source, size, cells)
+            covered = _cells_covered(t, cut, sorted_values, position, owner, source, size, K, cells)
     return float(depth @ (boxes - covered))
 
 
@@ -304,7 +310,7 @@ def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Row and bit index of every set bit of a (rows, words) uint64 array, row-major."""
     width = bits.shape[1]
     as_bytes = bits.reshape(-1).astype("<u8", copy=False).view(np.uint8)
-    full = as_bytes.view(bool).nonzero()[0]  # only the non-zero bytes are unpacked
+    full = np.not_equal(as_bytes, 0).nonzero()[0]  # only the non-zero bytes are unpacked
     unpacked = np.unpackbits(as_bytes.take(full), bitorder="little")
     hit = unpacked.view(bool).nonzero()[0]
     index = full.take(hit >> 3)
@@ -351,7 +357,7 @@ def _padded_covered(
     grid[0].put(index, sorted_values[0].take(limit[0]))
     grid[1].put(index, sorted_values[2].take(limit[2]))
     x, z = grid
-    rows = np.empty((K + 1, n), dtype=np.int16 if n < _INT16_POINTS else np.intp)
+    rows = np.empty((K + 1, n), dtype=np.int16 if n < _INT16 else np.intp)
     rows[...] = cut[1]
     rows.put(index, limit[1])
     y_lines = rows.copy()
@@ -375,24 +381,26 @@ def _cells_covered(
     owner: np.ndarray,
     source: np.ndarray,
     size: np.ndarray,
+    K: int,
     cells: int,
 ) -> np.ndarray:
     """Volume of every box [p, t) covered by its limit set, cell by cell.
 
-    The pairs (owner, source) come sorted by owner and then by the source's x. A set of k
-    points has k x k cells: column a is the x-interval from its a-th point to the next (or
-    to t_x), line b the y-interval from its b-th lowest y to the next (or to t_y). The height
-    covered over cell (a, b) is the running maximum along a of the heights t_z - z of the
-    points whose y is at most line b's. The cells are stored column by column, each column
-    holding the lines of the sets with more than a points: with the sets in decreasing size
-    those are a prefix, so the running maximum is one call per column on contiguous cells.
-    Sums run along a within a line and along y within a set, as on padded grids.
+    The pairs (owner, source) come sorted by owner and then by the source's x; K is the size
+    of the largest set and ``cells`` the sum of the squared sizes. A set of k points has k x k
+    cells: column a is the x-interval from its a-th point to the next (or to t_x), line b the
+    y-interval from its b-th lowest y to the next (or to t_y). The height covered over cell
+    (a, b) is the running maximum along a of the heights t_z - z of the points whose y is at
+    most line b's. Line areas (see :func:`_line_areas`) times their y-intervals, summed per
+    set in order of y, are the covered volumes, as on the padded grid of
+    :func:`_padded_covered`.
     """
     n = len(size)
     pairs = len(owner)
-    # Set sizes are below 1024 (cells <= _GRID_CELLS): as int16 the stable sort is a radix sort.
-    fewer = np.negative(size.astype(np.int16)).take(owner)  # minus the size of the pair's set
-    by_size = fewer.argsort(kind="stable")  # a set's pairs stay together, by x
+    # Sets in decreasing size (stable: a set's pairs stay together, in x's order); as int16
+    # the stable sort is a radix sort.
+    fewer = np.negative(size.astype(np.int16 if K < _INT16 else np.intp)).take(owner)
+    by_size = fewer.argsort(kind="stable")
     owner = owner.take(by_size)
     source = source.take(by_size)
     fewer = fewer.take(by_size)
@@ -453,12 +461,18 @@ def _cells_covered(
 def _line_areas(
     lines: np.ndarray, values: np.ndarray, y: np.ndarray, fewer: np.ndarray, cells: int
 ) -> np.ndarray:
-    """Covered area of every line (sum over its cells of height times width, in order of a)
-    of whole sets given in decreasing size: ``lines`` holds per line its set's first pair,
-    its y and its index here; ``values`` the height and width of every pair, ``y`` its y;
-    ``fewer`` minus the size of every line's set."""
+    """Covered area of every line (the sum over its cells of height times width, in order
+    of a) of whole sets given in decreasing size: ``lines`` holds per line its set's first
+    pair, its y and its index among these lines; ``values`` the height and width of every
+    pair, ``y`` its y; ``fewer`` minus the size of every line's set.
+
+    The cells are stored column by column, column a holding the lines of the sets with more
+    than a points: with the sets in decreasing size those are a prefix of the lines, so the
+    running maximum along a is one call per column on contiguous cells.
+    """
     K = -int(fewer[0])
-    width = fewer.searchsorted(_MINUS[:K])  # lines with more than a points, a = 0, 1, ...
+    # Lines with more than a points, for a = 0, 1, ...
+    width = fewer.searchsorted(np.arange(0, -K, -1, dtype=fewer.dtype))
     widths = width.tolist()
     bounds = [0, *width.cumsum().tolist()]
     # Every cell's line: its set's first pair, its y and its index; then the cell's pair (the
@@ -467,7 +481,9 @@ def _line_areas(
     per_cell = np.concatenate([lines[:, :w] for w in widths], axis=1, out=index[:3])
     slot = per_cell[0]
     slot += np.arange(K).repeat(width)
-    cell = values.take(slot, axis=1, out=_WORKSPACE.get(2 * cells, np.float64).reshape(2, -1), mode="clip")
+    cell = values.take(
+        slot, axis=1, out=_WORKSPACE.get(2 * cells, np.float64).reshape(2, -1), mode="clip"
+    )
     cell_y = y.take(slot, out=index[3], mode="clip")
     covers = np.less_equal(cell_y, per_cell[1], out=_WORKSPACE.get(cells, np.bool_))
     heights = np.multiply(cell[0], covers, out=cell[0])  # of the points within the line's y
@@ -486,7 +502,7 @@ def _covered_by_limit_sets(
     source: np.ndarray,
     cut: np.ndarray,
 ) -> np.ndarray:
-    """The covered volumes of :func:`_grid_covered` for sets too large for grids, by the
+    """The covered volumes of :func:`_cells_covered` for sets too large for grids, by the
     general limit-set machinery on shared ranks (equal values share the lowest position)."""
     n = P.shape[1]
     values = list(sorted_values)
