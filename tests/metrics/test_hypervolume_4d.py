@@ -1,5 +1,5 @@
-"""The 4-D hypervolume path (prefix bitsets, face pruning, padded grids) against moocore and a
-brute-force cell count, on the inputs that exercise each of its branches."""
+"""The 4-D hypervolume path (prefix bitsets, face pruning, padded grids or cells by column)
+against moocore and a brute-force cell count, on the inputs that exercise each of its branches."""
 
 import itertools
 import threading
@@ -163,10 +163,69 @@ def test_chunks_of_words(monkeypatch, cells):
 
 
 def test_grids_beyond_the_kept_buffer(monkeypatch):
-    # Grids larger than the per-thread buffer get an array of their own.
+    # Grids and cells larger than the per-thread buffer get arrays of their own.
     monkeypatch.setattr(_hv4d, "_WORKSPACE_CELLS", 10)
     rng = np.random.default_rng(12)
-    check(sphere_front(rng, 200), np.zeros(4))
+    points = sphere_front(rng, 200)
+    expected = check(points, np.zeros(4))
+    for path in ("grid", "cells"):
+        assert forced(monkeypatch, path, points, np.zeros(4)) == expected
+
+
+def forced(monkeypatch, path, points, ref):
+    """hypervolume with level two forced onto one path: the padded grid or the cells."""
+    with monkeypatch.context() as patch:
+        if path == "grid":
+            patch.setattr(_hv4d, "_PAD_RATIO", 10**9)
+        else:
+            patch.setattr(_hv4d, "_PAD_RATIO", 0)
+            patch.setattr(_hv4d, "_PAD_SLACK", -1)
+        return mo_metrics.hypervolume(points, ref=ref)
+
+
+def test_padded_grid_and_cells_agree_to_the_bit(monkeypatch):
+    # The two ways of level two hold the same cells and sum them in the same order: the same
+    # float, on fronts, on ties and duplicates, and with a few sets much larger than the rest.
+    rng = np.random.default_rng(14)
+    front = sphere_front(rng, 150)
+    corners = 0.6 + 0.3 * rng.random((4, 4))
+    corners[:, 3] = 0.01 * rng.random(4)  # last in the sweep, above many: large limit sets
+    inputs = [
+        (sphere_front(rng, 40), np.zeros(4)),
+        (sphere_front(rng, 200), -0.1 * rng.random(4)),
+        (rng.integers(0, 6, size=(150, 4)).astype(float), np.zeros(4)),
+        (np.concatenate([front, front[:30]]), np.zeros(4)),
+        (np.concatenate([0.5 * front, corners]), np.zeros(4)),
+    ]
+    for points, ref in inputs:
+        grid = forced(monkeypatch, "grid", points, ref)
+        cells = forced(monkeypatch, "cells", points, ref)
+        assert grid == cells
+        assert cells == check(points, ref)
+
+
+def test_cells_in_blocks(monkeypatch):
+    # Past _BLOCK_CELLS the cells go a block of whole sets at a time (here a few sets each,
+    # and sets larger than a block alone): the same float as in one block.
+    rng = np.random.default_rng(15)
+    inputs = [
+        (sphere_front(rng, 200), np.zeros(4)),
+        (rng.integers(0, 6, size=(150, 4)).astype(float), np.zeros(4)),
+    ]
+    for points, ref in inputs:
+        whole = forced(monkeypatch, "cells", points, ref)
+        with monkeypatch.context() as patch:
+            patch.setattr(_hv4d, "_BLOCK_CELLS", 20)
+            assert forced(patch, "cells", points, ref) == whole
+    check(*inputs[0])
+
+
+def test_chunks_of_at_most_fifteen_words(monkeypatch):
+    # However large the table budget, a chunk holds at most 15 words (the lowest-cut bit
+    # arithmetic relies on it): 1100 points are 18 words, done as 15 and 3.
+    monkeypatch.setattr(_hv4d, "_TABLE_CELLS", 1 << 30)
+    rng = np.random.default_rng(16)
+    check(sphere_front(rng, 1100), np.zeros(4))
 
 
 def test_no_limit_sets():
