@@ -274,7 +274,9 @@ def _limit_sets(
     rows = tables.reshape(-1, width).take(lengths, axis=0)  # (9, n, words)
     members = np.bitwise_and.reduce(rows[:4], axis=0)
     owner, x = _set_bits(members)
-    source = order[0].take(x + 64 * w0)
+    if w0:
+        x += 64 * w0
+    source = order[0].take(x)
     if len(owner) == 0:
         return owner, source
     if prune or len(owner) > _PRUNE_RATIO * n:
