@@ -111,8 +111,18 @@ def child(env_id: str, algo: str, total_steps: int, threads: int | None) -> dict
     tasks = getattr(algo_config, "num_tasks", None) or 6
     copies = tasks * ppo.with_env_copies_for(dims.max_episode_steps).num_envs
     physics_before = physics_steps_per_second(env_id, copies, threads=threads)
+    phases, phases_seconds = _count_batched_steps()
     result = train(settings, None, progress="none")
     last = result.metrics[-1]
+    # the physics limit of the work the run did: each phase's batched steps at its own copy
+    # count, timed as raw physics of that many copies (a meta-policy rollout D steps only E
+    # copies, an evaluation pass K * episodes; the 'physics' column is n * E copies)
+    limit = {}
+    for phase, by_copies in phases.items():
+        limit[phase] = sum(
+            steps * n / physics_steps_per_second(env_id, n, threads=threads)
+            for n, steps in by_copies.items()
+        )
     return {
         "learning_steps": result.learning_steps,
         "eval_steps": result.eval_steps,
@@ -123,9 +133,62 @@ def child(env_id: str, algo: str, total_steps: int, threads: int | None) -> dict
         "evaluation": last["eval_seconds"],
         "selection": last.get("selection_seconds", 0.0),
         "copies": copies,
+        "rollout_limit": limit.get("rollout", 0.0),
+        "eval_limit": limit.get("evaluation", 0.0),
+        "stacked_rollout_limit": limit.get("stacked rollout", 0.0),
+        "stacked_rollout": phases_seconds.get("stacked rollout", 0.0),
         # the faster of just before and just after the run: the machine may be shared
         "physics": max(physics_before, physics_steps_per_second(env_id, copies, threads=threads)),
     }
+
+
+def _count_batched_steps() -> tuple[dict[str, dict[int, int]], dict[str, float]]:
+    """Count, from now on in this process, the vector env's steps per phase and copy count.
+
+    Phases: 'rollout' (every :meth:`RolloutCollector.collect`), 'stacked rollout' (those of
+    more than one policy: the adapted policies' D_i, not the meta-policy's D) and 'evaluation'
+    (every evaluation pass). Returns the live counts {phase: {copies: steps}} and the live wall
+    seconds of the stacked rollouts. Instrumentation of this benchmark only: it wraps the
+    methods in this child process.
+    """
+    import pgmm.rollout
+    import pgmm.workbench
+    from mo_mujoco_envs.vector import MOMujocoVectorEnv
+
+    counts: dict[str, dict[int, int]] = {"rollout": {}, "stacked rollout": {}, "evaluation": {}}
+    seconds: dict[str, float] = {"stacked rollout": 0.0}
+    current: list[str] = []
+    env_step = MOMujocoVectorEnv.step
+    collect = pgmm.rollout.RolloutCollector.collect
+    evaluate = pgmm.workbench.evaluate
+
+    def counted_step(self, actions):  # type: ignore[no-untyped-def]
+        for phase in current:
+            counts[phase][self.num_envs] = counts[phase].get(self.num_envs, 0) + 1
+        return env_step(self, actions)
+
+    def counted_collect(self, policy, *args, **kwargs):  # type: ignore[no-untyped-def]
+        phases = ["rollout"] + (["stacked rollout"] if policy.num_policies > 1 else [])
+        current[:] = phases
+        started = time.perf_counter()
+        try:
+            return collect(self, policy, *args, **kwargs)
+        finally:
+            if len(phases) > 1:
+                seconds["stacked rollout"] += time.perf_counter() - started
+            current[:] = []
+
+    def counted_evaluate(*args, **kwargs):  # type: ignore[no-untyped-def]
+        current[:] = ["evaluation"]
+        try:
+            return evaluate(*args, **kwargs)
+        finally:
+            current[:] = []
+
+    MOMujocoVectorEnv.step = counted_step  # type: ignore[method-assign]
+    pgmm.rollout.RolloutCollector.collect = counted_collect  # type: ignore[method-assign]
+    pgmm.workbench.evaluate = counted_evaluate
+    return counts, seconds
 
 
 def run_child(
@@ -147,7 +210,15 @@ def ratios(r: dict[str, float]) -> dict[str, float]:
     rollout_rate = learning / r["rollout"]
     eval_rate = r["eval_steps"] / r["evaluation"] if r["evaluation"] > 0 else float("nan")
     per_iteration = r["iterations"]
+    limit = r.get("rollout_limit", 0.0) + r.get("eval_limit", 0.0)
     return {
+        # against the physics of the copies each phase really steps (nan for old checkouts)
+        "rollout_same_x": _ratio(r.get("rollout_limit", 0.0), r["rollout"]),
+        "stacked_same_x": _ratio(
+            r.get("stacked_rollout_limit", 0.0), r.get("stacked_rollout", 0.0)
+        ),
+        "eval_same_x": _ratio(r.get("eval_limit", 0.0), r["evaluation"]),
+        "e2e_same_x": _ratio(limit, wall),
         "e2e": learning / wall,
         "e2e_x": learning / wall / r["physics"],
         "rollout_x": rollout_rate / r["physics"],
@@ -158,6 +229,10 @@ def ratios(r: dict[str, float]) -> dict[str, float]:
         "rollout_rate": rollout_rate,
         "physics": r["physics"],
     }
+
+
+def _ratio(limit: float, seconds: float) -> float:
+    return limit / seconds if limit > 0 and seconds > 0 else float("nan")
 
 
 def main() -> None:
@@ -192,6 +267,7 @@ def main() -> None:
         f"{'update s/it':>11} {'eval s/it':>9} {'physics':>8}"
     )
     print(header)
+    same_copies: list[tuple[str, str, str, dict[str, float]]] = []
     for env_id in envs:
         runs: dict[tuple[str, int | None], list[dict[str, float]]] = {
             (name, t): [] for name, _, t in rows
@@ -206,6 +282,7 @@ def main() -> None:
             }
             medians[name, t] = med
             shown = "auto" if t is None else str(t)
+            same_copies.append((env_id, name, shown, med))
             print(
                 f"{env_id:<18} {name:<7} {shown:>7} {med['e2e']:>11,.0f} {med['e2e_x']:>8.2f} "
                 f"{med['rollout_x']:>12.2f} {med['eval_x']:>12.2f} {med['rollout_it']:>12.2f} "
@@ -223,6 +300,22 @@ def main() -> None:
                     f"{m['physics'] / base['physics']:.2f}x",
                     flush=True,
                 )
+
+    print(
+        "\nthe same runs against the physics of the copies each phase steps (the time raw "
+        "physics\nwould take for the same batched steps at each phase's own copy count; "
+        "D_i = rollouts of\nmore than one policy, i.e. without the meta-policy's D)"
+    )
+    print(
+        f"{'environment':<18} {'tree':<7} {'threads':>7} {'e2e':>6} {'rollouts':>8} "
+        f"{'D_i':>6} {'evaluation':>10}"
+    )
+    for env_id, name, shown, med in same_copies:
+        print(
+            f"{env_id:<18} {name:<7} {shown:>7} {med['e2e_same_x']:>6.2f} "
+            f"{med['rollout_same_x']:>8.2f} {med['stacked_same_x']:>6.2f} "
+            f"{med['eval_same_x']:>10.2f}"
+        )
 
 
 if __name__ == "__main__":
