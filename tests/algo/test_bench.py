@@ -128,7 +128,14 @@ def test_adaptation_figure(tmp_path):
         adaptation_preferences=4,
         adaptation_iterations=2,
     )
-    run_bench(plan, tmp_path, adaptation=True, log=lambda _: None)
+    log: list[str] = []
+    run_bench(plan, tmp_path, adaptation=True, log=log.append)
+    progress = [line for line in log if line.startswith("adaptation: ")]
+    assert len(progress) == 8  # started and done, for 2 seeds x 2 initialisations
+    assert progress[0] == (
+        "adaptation: mo-ToyPointMass-v0 seed 0, from the meta-policy: 4 preferences x 2 iterations"
+    )
+    assert progress[3].startswith("adaptation: mo-ToyPointMass-v0 seed 0, from scratch: done")
     assert (tmp_path / "adaptation_mo-ToyPointMass-v0.png").read_bytes()[:4] == b"\x89PNG"
     import json
 
@@ -147,7 +154,7 @@ def test_adaptation_figure(tmp_path):
     for pt in tmp_path.rglob("*.pt"):
         pt.unlink()
     (tmp_path / "adaptation_mo-ToyPointMass-v0.json").unlink()
-    log = []
+    log.clear()
     run_bench(plan, tmp_path, adaptation=True, table_only=True, log=log.append)
     assert log == []  # nothing ran
     again = json.loads((tmp_path / "adaptation_mo-ToyPointMass-v0.json").read_text())

@@ -34,6 +34,7 @@ import io
 import json
 import math
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -552,7 +553,7 @@ def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
     return written
 
 
-def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
+def adaptation_curves(plan: BenchPlan, out: Path, env: str, *, log: Any = print) -> dict[str, Any]:
     """Fig. 5 data: HV of the adapted policies per iteration, meta-policy vs random init.
 
     For every seed with a finished pg-meta-morl run: ``adaptation_preferences`` random new
@@ -560,6 +561,8 @@ def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
     iterations from that run's meta-policy and from a random policy, with the run's PPO and
     evaluation settings (:func:`pgmm.adaptation.adapt_run`). Returns (and writes to
     ``adaptation_<env>.json``) the per-seed curves and their mean and std over seeds.
+    Each adaptation computed (not read from a run's cache) is logged when it starts and ends:
+    on Ant one seed takes minutes.
     """
     from pgmm.adaptation import adapt_run
 
@@ -590,11 +593,22 @@ def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
             rng = np.random.default_rng(10_000 + seed)
             preferences = mo_metrics.random_weights(m, plan.adaptation_preferences, rng=rng)
             record = {"settings": key, "preferences": preferences.tolist()}
-            for label, init in (("meta-policy", "meta"), ("random", "random")):
+            starts = (("meta-policy", "meta", "the meta-policy"), ("random", "random", "scratch"))
+            for label, init, start in starts:
+                what = f"adaptation: {env} seed {seed}, from {start}"
+                log(
+                    f"{what}: {plan.adaptation_preferences} preferences x "
+                    f"{plan.adaptation_iterations} iterations"
+                )
+                started = time.perf_counter()
                 result = adapt_run(
                     run, preferences, iterations=plan.adaptation_iterations, init=init, seed=seed
                 )
                 record[label] = [_positive_hv(h) for h in result.history]
+                log(
+                    f"{what}: done in {time.perf_counter() - started:.0f} s "
+                    f"(H {record[label][0]:.4g} before, {record[label][-1]:.4g} after)"
+                )
             atomic_write_text(cache, json.dumps(record, indent=2) + "\n")
         for label in per_seed:
             per_seed[label].append(record[label])
@@ -682,7 +696,7 @@ def run_bench(
         raise failure
     if adaptation:
         for env in plan.figure_envs():
-            curves = adaptation_curves(plan, out, env)
+            curves = adaptation_curves(plan, out, env, log=log)
             plotting.plot_adaptation(curves, env, out / f"adaptation_{env}.png")
             atomic_write_text(out / f"adaptation_{env}.md", adaptation_table(curves, env))
     return markdown
