@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -137,7 +138,6 @@ def test_adaptation_figure(tmp_path):
     )
     assert progress[3].startswith("adaptation: mo-ToyPointMass-v0 seed 0, from scratch: done")
     assert (tmp_path / "adaptation_mo-ToyPointMass-v0.png").read_bytes()[:4] == b"\x89PNG"
-    import json
 
     curves = json.loads((tmp_path / "adaptation_mo-ToyPointMass-v0.json").read_text())
     assert curves["seeds"] == [0, 1]  # every seed of the grid
@@ -160,6 +160,29 @@ def test_adaptation_figure(tmp_path):
     again = json.loads((tmp_path / "adaptation_mo-ToyPointMass-v0.json").read_text())
     assert again == curves
     assert (tmp_path / "adaptation_mo-ToyPointMass-v0.md").read_text() == table
+
+
+def test_plan_json_lists_every_environment_run_into_the_folder(tmp_path):
+    kwargs = dict(
+        algos=["ra"],
+        seeds=1,
+        total_steps=192,
+        ppo_overrides=TINY_PPO,
+        algorithm_configs={"ra": RAConfig(num_tasks=3)},
+    )
+    for env in ("mo-ToyPointMass-v0", "mo-ToyPointMass3-v0", "mo-ToyPointMass-v0"):
+        run_bench(make_plan(envs=[env], **kwargs), tmp_path, log=lambda _: None)
+    plan = json.loads((tmp_path / "plan.json").read_text())
+    assert plan["envs"] == ["mo-ToyPointMass-v0", "mo-ToyPointMass3-v0"]
+    # other settings: the record is this plan's alone
+    run_bench(
+        make_plan(envs=["mo-ToyPointMass3-v0"], **{**kwargs, "seeds": 2}),
+        tmp_path,
+        log=lambda _: None,
+    )
+    plan = json.loads((tmp_path / "plan.json").read_text())
+    assert plan["envs"] == ["mo-ToyPointMass3-v0"]
+    assert plan["seeds"] == [0, 1]
 
 
 def test_table_only_needs_an_existing_folder(tmp_path):

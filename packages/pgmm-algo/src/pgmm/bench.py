@@ -656,6 +656,27 @@ def _positive_hv(points: np.ndarray) -> float:
     return float(mo_metrics.hypervolume(kept, np.zeros(points.shape[1]))) if len(kept) else 0.0
 
 
+def _merged_plan_record(path: Path, record: dict[str, Any]) -> dict[str, Any]:
+    """``record`` as JSON data, listing also the envs of the plan already in ``path`` if that
+    plan is the same but for its envs: a folder filled one environment at a time (as the
+    campaign's ``run.sh`` does) records every environment it holds, not the last one."""
+    record = json.loads(json.dumps(record, default=list))
+    if not path.exists():
+        return record
+    try:
+        previous = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return record
+    if not isinstance(previous, dict) or not isinstance(previous.get("envs"), list):
+        return record
+    same = {k: v for k, v in previous.items() if k != "envs"} == {
+        k: v for k, v in record.items() if k != "envs"
+    }
+    if same:
+        record["envs"] = list(dict.fromkeys([*previous["envs"], *record["envs"]]))
+    return record
+
+
 def run_bench(
     plan: BenchPlan,
     out: str | Path,
@@ -685,7 +706,8 @@ def run_bench(
     }
     failure = None
     if not table_only:
-        atomic_write_text(out / "plan.json", json.dumps(record, indent=2, default=list) + "\n")
+        record = _merged_plan_record(out / "plan.json", record)
+        atomic_write_text(out / "plan.json", json.dumps(record, indent=2) + "\n")
         try:
             run_grid(plan, out, jobs=jobs, log=log, **grid)
         except GridError as exc:
