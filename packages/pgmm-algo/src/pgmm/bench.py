@@ -34,6 +34,7 @@ import io
 import json
 import math
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -552,7 +553,7 @@ def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
     return written
 
 
-def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
+def adaptation_curves(plan: BenchPlan, out: Path, env: str, *, log: Any = print) -> dict[str, Any]:
     """Fig. 5 data: HV of the adapted policies per iteration, meta-policy vs random init.
 
     For every seed with a finished pg-meta-morl run: ``adaptation_preferences`` random new
@@ -560,6 +561,8 @@ def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
     iterations from that run's meta-policy and from a random policy, with the run's PPO and
     evaluation settings (:func:`pgmm.adaptation.adapt_run`). Returns (and writes to
     ``adaptation_<env>.json``) the per-seed curves and their mean and std over seeds.
+    Each adaptation computed (not read from a run's cache) is logged when it starts and ends:
+    on Ant one seed takes minutes.
     """
     from pgmm.adaptation import adapt_run
 
@@ -590,11 +593,22 @@ def adaptation_curves(plan: BenchPlan, out: Path, env: str) -> dict[str, Any]:
             rng = np.random.default_rng(10_000 + seed)
             preferences = mo_metrics.random_weights(m, plan.adaptation_preferences, rng=rng)
             record = {"settings": key, "preferences": preferences.tolist()}
-            for label, init in (("meta-policy", "meta"), ("random", "random")):
+            starts = (("meta-policy", "meta", "the meta-policy"), ("random", "random", "scratch"))
+            for label, init, start in starts:
+                what = f"adaptation: {env} seed {seed}, from {start}"
+                log(
+                    f"{what}: {plan.adaptation_preferences} preferences x "
+                    f"{plan.adaptation_iterations} iterations"
+                )
+                started = time.perf_counter()
                 result = adapt_run(
                     run, preferences, iterations=plan.adaptation_iterations, init=init, seed=seed
                 )
                 record[label] = [_positive_hv(h) for h in result.history]
+                log(
+                    f"{what}: done in {time.perf_counter() - started:.0f} s "
+                    f"(H {record[label][0]:.4g} before, {record[label][-1]:.4g} after)"
+                )
             atomic_write_text(cache, json.dumps(record, indent=2) + "\n")
         for label in per_seed:
             per_seed[label].append(record[label])
@@ -642,6 +656,27 @@ def _positive_hv(points: np.ndarray) -> float:
     return float(mo_metrics.hypervolume(kept, np.zeros(points.shape[1]))) if len(kept) else 0.0
 
 
+def _merged_plan_record(path: Path, record: dict[str, Any]) -> dict[str, Any]:
+    """``record`` as JSON data, listing also the envs of the plan already in ``path`` if that
+    plan is the same but for its envs: a folder filled one environment at a time (as the
+    campaign's ``run.sh`` does) records every environment it holds, not the last one."""
+    record = json.loads(json.dumps(record, default=list))
+    if not path.exists():
+        return record
+    try:
+        previous = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return record
+    if not isinstance(previous, dict) or not isinstance(previous.get("envs"), list):
+        return record
+    same = {k: v for k, v in previous.items() if k != "envs"} == {
+        k: v for k, v in record.items() if k != "envs"
+    }
+    if same:
+        record["envs"] = list(dict.fromkeys([*previous["envs"], *record["envs"]]))
+    return record
+
+
 def run_bench(
     plan: BenchPlan,
     out: str | Path,
@@ -671,7 +706,8 @@ def run_bench(
     }
     failure = None
     if not table_only:
-        atomic_write_text(out / "plan.json", json.dumps(record, indent=2, default=list) + "\n")
+        record = _merged_plan_record(out / "plan.json", record)
+        atomic_write_text(out / "plan.json", json.dumps(record, indent=2) + "\n")
         try:
             run_grid(plan, out, jobs=jobs, log=log, **grid)
         except GridError as exc:
@@ -682,7 +718,7 @@ def run_bench(
         raise failure
     if adaptation:
         for env in plan.figure_envs():
-            curves = adaptation_curves(plan, out, env)
+            curves = adaptation_curves(plan, out, env, log=log)
             plotting.plot_adaptation(curves, env, out / f"adaptation_{env}.png")
             atomic_write_text(out / f"adaptation_{env}.md", adaptation_table(curves, env))
     return markdown
