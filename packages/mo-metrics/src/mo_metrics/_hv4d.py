@@ -142,7 +142,8 @@ def hypervolume_4d(X: np.ndarray, ref: np.ndarray) -> float:
     if (sorted_values[:, 1:n] == sorted_values[:, : n - 1]).any():
         order[:3] = P.argsort(axis=1, kind="stable")
     position = np.empty_like(order)  # ordinal position of every point in every order
-    position.put(order + _ROWS4 * n, order[3])
+    # (Scatters are indexed assignments throughout: ndarray.put takes twice as long.)
+    position.reshape(-1)[order + _ROWS4 * n] = order[3]
 
     words = (n + 63) >> 6
     step = max(1, min(_CHUNK_WORDS, _TABLE_CELLS // (n + 1)))
@@ -224,7 +225,7 @@ def _prefix_tables(position: np.ndarray, order: np.ndarray, w0: int, w1: int) ->
         index = (scatter + word)[inside]
         values = _BITS.take(bit[inside] & 63)
     tables = np.zeros((_TABLES, n + 1, width), dtype=np.uint64)
-    tables.put(index, values)
+    tables.reshape(-1)[index] = values
     np.bitwise_or.accumulate(tables, axis=1, out=tables)
     return tables
 
@@ -356,12 +357,12 @@ def _padded_covered(
     grid = np.empty((2, K + 1, n))
     grid[0] = t[0]
     grid[1] = t[2]
-    grid[0].put(index, sorted_values[0].take(limit[0]))
-    grid[1].put(index, sorted_values[2].take(limit[2]))
+    grid[0].reshape(-1)[index] = sorted_values[0].take(limit[0])
+    grid[1].reshape(-1)[index] = sorted_values[2].take(limit[2])
     x, z = grid
     rows = np.empty((K + 1, n), dtype=np.int16 if n < _INT16 else np.intp)
     rows[...] = cut[1]
-    rows.put(index, limit[1])
+    rows.reshape(-1)[index] = limit[1]
     y_lines = rows.copy()
     y_lines.sort(axis=0)
     heights = _WORKSPACE.get(K * K * n, np.float64).reshape(K, K, n)
