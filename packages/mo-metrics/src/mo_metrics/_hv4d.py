@@ -402,20 +402,20 @@ def _cells_covered(
     pairs = len(owner)
     # Sets in decreasing size (stable: a set's pairs stay together, in x's order); as int16
     # the stable sort is a radix sort.
-    fewer = np.negative(size.astype(np.int16 if K < _INT16 else np.intp)).take(owner)
-    by_size = fewer.argsort(kind="stable")
+    fewer = np.negative(size.astype(np.int16 if K < _INT16 else np.intp))  # per set
+    sets = fewer.argsort(kind="stable")  # in the order their pairs will have
+    fewer_pairs = fewer.take(owner)
+    by_size = fewer_pairs.argsort(kind="stable")
     owner = owner.take(by_size)
     source = source.take(by_size)
-    fewer = fewer.take(by_size)
-    last = np.empty(pairs, dtype=bool)
-    last[-1] = True
-    np.not_equal(owner[1:], owner[:-1], out=last[:-1])
-    last = last.nonzero()[0]  # the last pair of every set
-    k = np.negative(fewer.take(last))
+    fewer = fewer_pairs.take(by_size)
+    last_owner = sets[: np.count_nonzero(size)]  # the non-empty sets, in that order
+    k = size.take(last_owner)
+    last = k.cumsum()
     lines = np.empty((3, pairs), dtype=np.intp)  # per line: its set's first pair, y, index
     start = lines[0]
-    start[:] = (last + 1 - k).repeat(k)
-    last_owner = owner.take(last)
+    start[:] = (last - k).repeat(k)
+    last -= 1  # the last pair of every set
     # Positions of the limit points in the orders of x, y and z.
     limit = np.maximum(position[:3].take(source, axis=1), position[:3].take(owner, axis=1))
     values = np.empty((2, pairs))  # per pair: height t_z - z, width to the next x
