@@ -55,6 +55,7 @@ column of the grids.
 
 from __future__ import annotations
 
+import sys
 import threading
 from functools import lru_cache
 from itertools import pairwise
@@ -100,6 +101,7 @@ _ROWS4 = np.arange(4)[:, None]
 _BITS = np.left_shift(np.uint64(1), np.arange(64, dtype=np.uint64))
 _NO_BIT = np.int64((1 << 62) - 1)  # a negative number & _NO_BIT is far above every position
 _INT16 = 1 << 15  # positions and set sizes below this fit in int16
+_BIG_ENDIAN = sys.byteorder == "big"
 # The cells of the limit sets are done in blocks of about this many (whole sets): a few MB of
 # cells at once would spill out of the cache.
 _BLOCK_CELLS = 1 << 14
@@ -312,7 +314,10 @@ def _zero_rows(words: np.ndarray) -> np.ndarray:
 def _set_bits(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Row and bit index of every set bit of a (rows, words) uint64 array, row-major."""
     width = bits.shape[1]
-    as_bytes = bits.reshape(-1).astype("<u8", copy=False).view(np.uint8)
+    as_bytes = bits.reshape(-1)
+    if _BIG_ENDIAN:  # the bytes of each word, lowest bits first
+        as_bytes = as_bytes.astype("<u8")
+    as_bytes = as_bytes.view(np.uint8)
     full = np.not_equal(as_bytes, 0).nonzero()[0]  # only the non-zero bytes are unpacked
     unpacked = np.unpackbits(as_bytes.take(full), bitorder="little")
     hit = unpacked.view(bool).nonzero()[0]
