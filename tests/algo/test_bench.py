@@ -11,6 +11,8 @@ import pytest
 from pgmm.bench import (
     BenchPlan,
     CellStats,
+    MissingAdaptationData,
+    adaptation_curves,
     average_ranks,
     build_table,
     make_plan,
@@ -160,6 +162,29 @@ def test_adaptation_figure(tmp_path):
     again = json.loads((tmp_path / "adaptation_mo-ToyPointMass-v0.json").read_text())
     assert again == curves
     assert (tmp_path / "adaptation_mo-ToyPointMass-v0.md").read_text() == table
+
+
+def test_table_only_draws_fig5_of_the_environments_that_have_runs(tmp_path):
+    kwargs = dict(
+        algos=["pg-meta-morl"],
+        seeds=1,
+        total_steps=512,
+        ppo_overrides=TINY_PPO,
+        algorithm_configs={"pg-meta-morl": PGMetaMORLConfig(num_tasks=3, candidates=8)},
+        adaptation_preferences=2,
+        adaptation_iterations=1,
+    )
+    run_bench(make_plan(envs=["mo-ToyPointMass-v0"], **kwargs), tmp_path, log=lambda _: None)
+    both = make_plan(envs=["mo-ToyPointMass-v0", "mo-ToyPointMass3-v0"], **kwargs)
+    log: list[str] = []
+    run_bench(both, tmp_path, adaptation=True, table_only=True, log=log.append)
+    assert (tmp_path / "adaptation_mo-ToyPointMass-v0.png").exists()
+    assert not (tmp_path / "adaptation_mo-ToyPointMass3-v0.png").exists()
+    assert log[-1].startswith("adaptation: needs a finished pg-meta-morl run for mo-ToyPointMass3")
+    assert log[-1].endswith("; no Fig. 5 for mo-ToyPointMass3-v0")
+    # asked for directly, the missing data is an error (a ValueError naming what is missing)
+    with pytest.raises(MissingAdaptationData, match="mo-ToyPointMass3-v0"):
+        adaptation_curves(both, tmp_path, "mo-ToyPointMass3-v0", log=log.append)
 
 
 def test_plan_json_lists_every_environment_run_into_the_folder(tmp_path):

@@ -553,6 +553,11 @@ def plot_fronts(plan: BenchPlan, out: Path) -> list[Path]:
     return written
 
 
+class MissingAdaptationData(ValueError):
+    """:func:`adaptation_curves` found no finished pg-meta-morl run of the environment, or none
+    with its policies or its cached curves: nothing to draw Fig. 5 from."""
+
+
 def adaptation_curves(plan: BenchPlan, out: Path, env: str, *, log: Any = print) -> dict[str, Any]:
     """Fig. 5 data: HV of the adapted policies per iteration, meta-policy vs random init.
 
@@ -570,7 +575,7 @@ def adaptation_curves(plan: BenchPlan, out: Path, env: str, *, log: Any = print)
         s for s in plan.seeds if (plan.run_dir(out, env, "pg-meta-morl", s) / DONE_FILE).exists()
     ]
     if not seeds:
-        raise ValueError(
+        raise MissingAdaptationData(
             f"adaptation: needs a finished pg-meta-morl run for {env} in "
             f"{plan.run_dir(out, env, 'pg-meta-morl', 0).parent}"
         )
@@ -614,7 +619,7 @@ def adaptation_curves(plan: BenchPlan, out: Path, env: str, *, log: Any = print)
             per_seed[label].append(record[label])
         used.append(seed)
     if not per_seed["meta-policy"]:
-        raise ValueError(
+        raise MissingAdaptationData(
             f"adaptation: no run of {env} has its policies or its {ADAPTATION_FILE} for "
             f"{plan.adaptation_preferences} preferences x {plan.adaptation_iterations} iterations"
         )
@@ -690,9 +695,11 @@ def run_bench(
     """Run the grid, then write the table, the front plots and (optionally) Fig. 5.
 
     ``table_only`` runs nothing: it rebuilds the outputs from the finished runs in ``out``
-    (e.g. a committed ``results/`` folder, which holds no policies). ``grid`` takes the options
-    of :func:`run_grid` (``backend``, ``address``, ``threads``, ...). The table and figures are
-    written even when some runs failed; then the :class:`~pgmm.executors.GridError` is raised.
+    (e.g. a committed ``results/`` folder, which holds no policies); environments without the
+    runs or curves Fig. 5 needs are then logged and left out of it instead of failing.
+    ``grid`` takes the options of :func:`run_grid` (``backend``, ``address``, ``threads``, ...).
+    The table and figures are written even when some runs failed; then the
+    :class:`~pgmm.executors.GridError` is raised.
     """
     out = Path(out)
     if table_only and not out.is_dir():
@@ -718,7 +725,14 @@ def run_bench(
         raise failure
     if adaptation:
         for env in plan.figure_envs():
-            curves = adaptation_curves(plan, out, env, log=log)
+            try:
+                curves = adaptation_curves(plan, out, env, log=log)
+            except MissingAdaptationData as exc:
+                if not table_only:
+                    raise
+                # a folder still being filled: draw Fig. 5 of the environments that are done
+                log(f"{exc}; no Fig. 5 for {env}")
+                continue
             plotting.plot_adaptation(curves, env, out / f"adaptation_{env}.png")
             atomic_write_text(out / f"adaptation_{env}.md", adaptation_table(curves, env))
     return markdown
