@@ -20,6 +20,13 @@ of ``pgmm train``): one row per count, run for run alternately, and a speed-up l
 environment (each count's steps/s over the first count's, end to end, in the rollouts and in
 raw physics).
 
+A second table times the same runs against the physics of the copies each phase really steps:
+the run's batched steps are counted per phase (all rollouts; the rollouts of more than one
+policy, D_i; evaluation passes) and per copy count, and each count is priced at raw physics of
+that many copies (a meta-policy rollout D steps E copies, an evaluation pass K x episodes,
+both fewer than the first table's n x E). Its e2e column is that physics time of all
+rollouts and evaluations over the run's wall time.
+
 Targets (issue 10, HalfCheetah, default config): end to end >= 0.25x physics, rollouts >= 0.7x
 physics, evaluation >= 1.0x the rollouts' steps/s.
 """
