@@ -120,17 +120,22 @@ def test_a_two_by_two_grid_writes_table_and_figures_and_resumes(tmp_path):
     assert sum(line.startswith("skip") for line in log) == 4
 
 
-def test_adaptation_figure(tmp_path):
-    plan = make_plan(
-        envs=["mo-ToyPointMass-v0"],
+def _tiny_pg_meta_morl_plan(envs: list[str], *, seeds: int, preferences: int, iterations: int):
+    """A pg-meta-morl grid of a few seconds, with Fig. 5 settings."""
+    return make_plan(
+        envs=envs,
         algos=["pg-meta-morl"],
-        seeds=2,
+        seeds=seeds,
         total_steps=512,
         ppo_overrides=TINY_PPO,
         algorithm_configs={"pg-meta-morl": PGMetaMORLConfig(num_tasks=3, candidates=8)},
-        adaptation_preferences=4,
-        adaptation_iterations=2,
+        adaptation_preferences=preferences,
+        adaptation_iterations=iterations,
     )
+
+
+def test_adaptation_figure(tmp_path):
+    plan = _tiny_pg_meta_morl_plan(["mo-ToyPointMass-v0"], seeds=2, preferences=4, iterations=2)
     log: list[str] = []
     run_bench(plan, tmp_path, adaptation=True, log=log.append)
     progress = [line for line in log if line.startswith("adaptation: ")]
@@ -165,17 +170,10 @@ def test_adaptation_figure(tmp_path):
 
 
 def test_table_only_draws_fig5_of_the_environments_that_have_runs(tmp_path):
-    kwargs = dict(
-        algos=["pg-meta-morl"],
-        seeds=1,
-        total_steps=512,
-        ppo_overrides=TINY_PPO,
-        algorithm_configs={"pg-meta-morl": PGMetaMORLConfig(num_tasks=3, candidates=8)},
-        adaptation_preferences=2,
-        adaptation_iterations=1,
-    )
-    run_bench(make_plan(envs=["mo-ToyPointMass-v0"], **kwargs), tmp_path, log=lambda _: None)
-    both = make_plan(envs=["mo-ToyPointMass-v0", "mo-ToyPointMass3-v0"], **kwargs)
+    settings = dict(seeds=1, preferences=2, iterations=1)
+    one = _tiny_pg_meta_morl_plan(["mo-ToyPointMass-v0"], **settings)
+    run_bench(one, tmp_path, log=lambda _: None)
+    both = _tiny_pg_meta_morl_plan(["mo-ToyPointMass-v0", "mo-ToyPointMass3-v0"], **settings)
     log: list[str] = []
     run_bench(both, tmp_path, adaptation=True, table_only=True, log=log.append)
     assert (tmp_path / "adaptation_mo-ToyPointMass-v0.png").exists()
