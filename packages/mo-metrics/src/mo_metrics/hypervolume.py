@@ -11,8 +11,9 @@ every objective are kept. The algorithm depends on the number of objectives m:
 - m = 4 otherwise: the sweep over the fourth objective of HV4D (each point's exclusive 3-D
   volume against the points before it), vectorised in two levels: bitsets of the prefixes of
   the four orders give every point's improvable box and face-pruned limit set (O(n^2 / 64)
-  words), then one dense grid per limit set, all sets padded into one array
-  (see :mod:`mo_metrics._hv4d`).
+  words), then the 3-D volume of every limit set on its own grid of cells, all sets at once
+  (stored cell by cell, or padded into one array when that wastes little; see
+  :mod:`mo_metrics._hv4d`).
 - m >= 5 otherwise: exclusive volumes against limit sets (the WFG identity), computed for all
   points of a recursion level at once in flat numpy arrays, with two cheap reductions that keep
   the limit sets of fronts tiny (see :mod:`mo_metrics._limit_sets`). O(n^2) pairs at the top
