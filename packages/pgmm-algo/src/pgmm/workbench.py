@@ -21,11 +21,13 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import inspect
+import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import gymnasium
 import numpy as np
@@ -36,8 +38,11 @@ from pgmm.config import PPOConfig, RunConfig
 from pgmm.envs import env_dims, physics_threads
 from pgmm.evaluation import evaluate
 from pgmm.nets import StackedPolicy
-from pgmm.ppo import PPOBatch, linear_lr, make_batch, ppo_update
+from pgmm.ppo import PPOBatch, linear_lr, make_batch, ppo_update, single_threaded_blas
 from pgmm.rollout import Rollout, RolloutCollector
+
+_B = TypeVar("_B")
+_F = TypeVar("_F")
 
 # Evaluation envs are kept per stack size; Algorithm 3's screened subsets come in many sizes.
 _EVAL_ENV_CACHE = 8
@@ -91,9 +96,12 @@ class Counters:
     rollouts: int = 0
     evaluations: int = 0
     seconds: dict[str, float] = field(default_factory=dict)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
 
     def add_time(self, phase: str, started: float) -> None:
-        self.seconds[phase] = self.seconds.get(phase, 0.0) + time.perf_counter() - started
+        elapsed = time.perf_counter() - started
+        with self._lock:  # phases of :meth:`Workbench.overlap` end in two threads
+            self.seconds[phase] = self.seconds.get(phase, 0.0) + elapsed
 
 
 class Workbench:
@@ -109,7 +117,9 @@ class Workbench:
         self.rng = np.random.default_rng(_seed_for(run.seed, 0))
         self.torch_generator = torch.Generator().manual_seed(_seed_for(run.seed, 1))
         self._collectors: dict[int, RolloutCollector] = {}
-        self._eval_envs: dict[int, gymnasium.vector.VectorEnv] = {}
+        self._eval_envs: dict[tuple[int, int], gymnasium.vector.VectorEnv] = {}
+        self._background: ThreadPoolExecutor | None = None
+        self._thread = threading.local()  # `cores_left` > 0 in :meth:`overlap`'s background
         self.env_kwargs = env_kwargs(run)
         self.lr_schedule = (0, run.total_steps)
         """Learning steps over which the step size decays: ``(start, end)``; an algorithm
@@ -132,13 +142,17 @@ class Workbench:
         return linear_lr(self.ppo, max(0, self.counters.learning_steps - start), end - start)
 
     # --- interaction ----------------------------------------------------------------------------
+    def _physics_threads(self, num_envs: int) -> int:
+        threads = physics_threads(self.run.threads, num_envs)
+        return max(1, threads - getattr(self._thread, "cores_left", 0))
+
     def _make_vector_env(self, num_envs: int) -> gymnasium.vector.VectorEnv:
         return gymnasium.make_vec(
             self.run.env_id,
             num_envs=num_envs,
             vectorization_mode="vector_entry_point",
             autoreset_mode=AutoresetMode.SAME_STEP,
-            num_threads=physics_threads(self.run.threads, num_envs),
+            num_threads=self._physics_threads(num_envs),
             **self.env_kwargs,
         )
 
@@ -176,11 +190,12 @@ class Workbench:
             return []
         episodes = self.run.eval_episodes
         num_envs = sum(sizes) * episodes
-        if num_envs not in self._eval_envs:
+        key = (num_envs, self._physics_threads(num_envs))
+        if key not in self._eval_envs:
             if len(self._eval_envs) >= _EVAL_ENV_CACHE:  # stacks of many sizes: keep a few
                 oldest = next(iter(self._eval_envs))
                 self._eval_envs.pop(oldest).close()
-            self._eval_envs[num_envs] = self._make_vector_env(num_envs)
+            self._eval_envs[key] = self._make_vector_env(num_envs)
         started = time.perf_counter()
         first = self.counters.evaluations
         seeds: int | list[int] = _seed_for(self.run.seed, 3, first)
@@ -192,7 +207,7 @@ class Workbench:
             ]
         policy = policies[0] if len(policies) == 1 else StackedPolicy.concatenate(policies)
         result = evaluate(
-            self._eval_envs[num_envs],
+            self._eval_envs[key],
             policy,
             episodes_per_policy=episodes,
             deterministic=True,
@@ -218,6 +233,40 @@ class Workbench:
             if returns is not None:
                 return returns
         return self.evaluate(policy)
+
+    def overlap(self, background: Callable[[], _B], foreground: Callable[[], _F]) -> tuple[_B, _F]:
+        """``background()`` in a second thread while ``foreground()`` runs in this one.
+
+        For two pieces of an iteration that share no state, such as evaluation episodes (MuJoCo
+        steps and numpy products, which release the GIL) beside PPO updates (numpy products):
+        an update uses one core, so the evaluation fills the others. The background's vector
+        envs step on one physics thread fewer than the run's (``benchmarks/training.py``: with
+        two cores, two physics threads beside an update gain almost nothing over running in
+        turn, one gains) and numpy's BLAS is on one thread for both, as updates always run it.
+        Thread counts do not change results. Only evaluation belongs in the background: rollouts
+        would reuse its vector envs with its thread count. Returns both results; if either
+        raises, the other is still waited for, then the exception propagates (the
+        foreground's first). Counters and random streams are the caller's to keep apart: a
+        random stream must be drawn by one of the two only.
+        """
+        if self._background is None:
+            self._background = ThreadPoolExecutor(1, thread_name_prefix="pgmm-background")
+
+        def in_background() -> _B:
+            self._thread.cores_left = 1
+            try:
+                return background()
+            finally:
+                self._thread.cores_left = 0
+
+        with single_threaded_blas():
+            future = self._background.submit(in_background)
+            try:
+                result = foreground()
+            except BaseException:
+                future.exception()  # waits; the foreground's error is the one to report
+                raise
+            return future.result(), result
 
     # --- learning -------------------------------------------------------------------------------
     def objective_advantages(self, rollout: Rollout, policy: StackedPolicy) -> torch.Tensor:
@@ -303,6 +352,9 @@ class Workbench:
         self.torch_generator.set_state(state["torch_generator"])
 
     def close(self) -> None:
+        if self._background is not None:
+            self._background.shutdown()
+            self._background = None
         for collector in self._collectors.values():
             collector.close()
         for env in self._eval_envs.values():

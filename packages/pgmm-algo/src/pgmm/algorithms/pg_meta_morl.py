@@ -41,6 +41,16 @@ from pgmm.workbench import Workbench, check_finite
 
 
 @dataclass
+class _AugmentStep:
+    """Algorithm 3's PPO step of one iteration: what does not depend on F(π_θi)."""
+
+    policy: StackedPolicy
+    weights: np.ndarray
+    parents: np.ndarray
+    surrogate: np.ndarray
+
+
+@dataclass
 class _Augmented:
     """Algorithm 3's policies of one iteration, before their evaluation."""
 
@@ -91,8 +101,20 @@ class PGMetaMORL:
         base = self.meta_objectives
         assert base is not None
 
+        # lines 10, 11 and 13 side by side: F(π_θi) is measured (evaluation episodes) in a second
+        # thread while Algorithm 3's PPO step and the meta-update run in this one; neither reads
+        # F(π_θi) and the evaluation reads neither's results, only Algorithm 3's screening does.
+        def augment_and_meta_update() -> _AugmentStep | None:
+            step = self._augment_step(tasks) if cfg.augment_preferences else None  # line 11
+            # line 13: first-order meta-update on the adapted policies' data (Eq. 2)
+            meta_update(bench, self.meta, self.meta_optimizer, tasks, updates=cfg.meta_updates)
+            return step
+
+        adapted_objectives, step = bench.overlap(
+            lambda: bench.measure(adapted, tasks.rollout), augment_and_meta_update
+        )
+
         # line 10: store (ω_i, F(π_θ), F(π_θi)) in R
-        adapted_objectives = bench.measure(adapted, tasks.rollout)
         for w, f in zip(self.preferences, adapted_objectives, strict=True):
             self.buffer.append(w, base, f, self.iteration)
         new_entries = archive_entries(
@@ -103,14 +125,7 @@ class PGMetaMORL:
             iteration=self.iteration,
             origin="adapted",
         )
-
-        # line 11: Data Augment (Algorithm 3) for every adapted policy at once
-        augmented = (
-            self._data_augment(tasks, adapted_objectives) if cfg.augment_preferences else None
-        )
-
-        # line 13: first-order meta-update on the adapted policies' data (Eq. 2)
-        meta_update(bench, self.meta, self.meta_optimizer, tasks, updates=cfg.meta_updates)
+        augmented = None if step is None else self._screen(step, adapted_objectives)
 
         # F of the augmented policies worth measuring and of the updated θ, in one batched
         # evaluation (neither depends on the other, nor on the meta-update's RNG use)
@@ -133,9 +148,9 @@ class PGMetaMORL:
         self.iteration += 1
 
     # --- pieces ---------------------------------------------------------------------------------
-    def _data_augment(self, tasks: AdaptedTasks, adapted_objectives: np.ndarray) -> _Augmented:
-        """Algorithm 3 for all n adapted policies at once: n·M one-pass PPO steps on D_i, their
-        F estimates and which of them to measure (all of them with 'evaluate')."""
+    def _augment_step(self, tasks: AdaptedTasks) -> _AugmentStep:
+        """Algorithm 3's policies for all n adapted policies at once: n·M one-pass PPO steps on
+        D_i, each toward a random preference, and their surrogate improvement estimates."""
         bench, cfg = self.bench, self.config
         adapted, rollout = tasks.policy, tasks.rollout
         n, m, big_m = adapted.num_policies, bench.reward_dim, cfg.augment_preferences
@@ -148,19 +163,26 @@ class PGMetaMORL:
         bench.update(
             augmented, optimizer, batch, where="data augment (Alg. 3)", epochs=cfg.augment_epochs
         )
-
-        estimates = adapted_objectives[parents] + self._surrogate_improvement(
+        surrogate = self._surrogate_improvement(
             augmented,
             batch,
             bench.objective_advantages(rollout, adapted)[parents],
             rollout,
             parents,
         )
-        if cfg.augment_estimate == "evaluate":
-            to_measure = np.arange(n * big_m)
+        return _AugmentStep(augmented, weights, parents, surrogate)
+
+    def _screen(self, step: _AugmentStep, adapted_objectives: np.ndarray) -> _Augmented:
+        """Algorithm 3's F estimates (the parent's measured F plus the surrogate) and which of
+        the augmented policies to measure (all of them with 'evaluate')."""
+        estimates = adapted_objectives[step.parents] + step.surrogate
+        if self.config.augment_estimate == "evaluate":
+            to_measure = np.arange(len(step.parents))
         else:
             to_measure = self._worth_measuring(estimates, adapted_objectives)
-        return _Augmented(augmented, weights, parents, adapted_objectives, estimates, to_measure)
+        return _Augmented(
+            step.policy, step.weights, step.parents, adapted_objectives, estimates, to_measure
+        )
 
     def _augmented_entries(
         self, aug: _Augmented, measured: np.ndarray | None
