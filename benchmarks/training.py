@@ -12,7 +12,10 @@ copies), no policy. Printed per
 environment: learning env steps per second of the whole run (wall time of the iterations,
 including evaluation and task selection, excluding start-up) and during the rollouts, both as
 a fraction of that physics speed; evaluation steps per second as a fraction of the rollouts';
-and the seconds per iteration of each phase. ``--before DIR`` runs the same with the sources
+and the seconds per iteration of each phase ("beside": the part of the evaluation's seconds
+spent in a second thread beside PPO updates, off the iteration's critical path; those
+evaluation steps run slower, on one physics thread, so eval/rollout counts them at the
+speed they ran). ``--before DIR`` runs the same with the sources
 of another checkout (e.g. ``git worktree add /tmp/before <commit>``) in the same invocation,
 run for run alternately, so that both are measured under the same machine load.
 ``--threads 1 2`` does the same for physics thread counts (``RunConfig.threads``, ``--threads``
@@ -39,6 +42,7 @@ import os
 import statistics
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -144,6 +148,7 @@ def child(env_id: str, algo: str, total_steps: int, threads: int | None) -> dict
         "eval_limit": limit.get("evaluation", 0.0),
         "stacked_rollout_limit": limit.get("stacked rollout", 0.0),
         "stacked_rollout": phases_seconds.get("stacked rollout", 0.0),
+        "eval_beside": phases_seconds.get("evaluation beside", 0.0),
         # the faster of just before and just after the run: the machine may be shared
         "physics": max(physics_before, physics_steps_per_second(env_id, copies, threads=threads)),
     }
@@ -156,14 +161,16 @@ def _count_batched_steps() -> tuple[dict[str, dict[int, int]], dict[str, float]]
     more than one policy: the adapted policies' D_i, not the meta-policy's D) and 'evaluation'
     (every evaluation pass). Returns the live counts {phase: {copies: steps}} and the live wall
     seconds of the stacked rollouts. Instrumentation of this benchmark only: it wraps the
-    methods in this child process.
+    methods in this child process. Evaluations in a second thread (beside PPO updates,
+    ``Workbench.overlap``) add their wall seconds to 'evaluation beside'; no env steps in the
+    main thread while they run, so the step counts stay per phase.
     """
     import pgmm.rollout
     import pgmm.workbench
     from mo_mujoco_envs.vector import MOMujocoVectorEnv
 
     counts: dict[str, dict[int, int]] = {"rollout": {}, "stacked rollout": {}, "evaluation": {}}
-    seconds: dict[str, float] = {"stacked rollout": 0.0}
+    seconds: dict[str, float] = {"stacked rollout": 0.0, "evaluation beside": 0.0}
     current: list[str] = []
     env_step = MOMujocoVectorEnv.step
     collect = pgmm.rollout.RolloutCollector.collect
@@ -187,9 +194,12 @@ def _count_batched_steps() -> tuple[dict[str, dict[int, int]], dict[str, float]]
 
     def counted_evaluate(*args, **kwargs):  # type: ignore[no-untyped-def]
         current[:] = ["evaluation"]
+        started = time.perf_counter()
         try:
             return evaluate(*args, **kwargs)
         finally:
+            if threading.current_thread() is not threading.main_thread():
+                seconds["evaluation beside"] += time.perf_counter() - started
             current[:] = []
 
     MOMujocoVectorEnv.step = counted_step  # type: ignore[method-assign]
@@ -233,6 +243,7 @@ def ratios(r: dict[str, float]) -> dict[str, float]:
         "update_it": r["update"] / per_iteration,
         "rollout_it": r["rollout"] / per_iteration,
         "eval_it": r["evaluation"] / per_iteration,
+        "eval_beside_it": r.get("eval_beside", 0.0) / per_iteration,
         "rollout_rate": rollout_rate,
         "physics": r["physics"],
     }
@@ -271,7 +282,7 @@ def main() -> None:
     header = (
         f"{'environment':<18} {'tree':<7} {'threads':>7} {'e2e steps/s':>11} {'e2e/phys':>8} "
         f"{'rollout/phys':>12} {'eval/rollout':>12} {'rollout s/it':>12} "
-        f"{'update s/it':>11} {'eval s/it':>9} {'physics':>8}"
+        f"{'update s/it':>11} {'eval s/it':>9} {'beside':>6} {'physics':>8}"
     )
     print(header)
     same_copies: list[tuple[str, str, str, dict[str, float]]] = []
@@ -293,7 +304,8 @@ def main() -> None:
             print(
                 f"{env_id:<18} {name:<7} {shown:>7} {med['e2e']:>11,.0f} {med['e2e_x']:>8.2f} "
                 f"{med['rollout_x']:>12.2f} {med['eval_x']:>12.2f} {med['rollout_it']:>12.2f} "
-                f"{med['update_it']:>11.2f} {med['eval_it']:>9.2f} {med['physics']:>8,.0f}",
+                f"{med['update_it']:>11.2f} {med['eval_it']:>9.2f} {med['eval_beside_it']:>6.2f} "
+                f"{med['physics']:>8,.0f}",
                 flush=True,
             )
         if len(counts) > 1:
