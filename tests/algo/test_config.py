@@ -104,6 +104,7 @@ def test_every_field_has_a_one_line_doc(cls):
         (PGMetaMORLConfig, {"augment_estimate": "x"}, "augment_estimate"),
         (MOEADConfig, {"num_tasks": 6, "neighbourhood": 9}, "neighbourhood"),
         (PGMetaMORLConfig, {"prediction_data": "some"}, "prediction_data"),
+        (PGMetaMORLConfig, {"task_selection": "greedy"}, "task_selection"),
         (RAConfig, {"num_tasks": 2.5}, "num_tasks"),
     ],
 )
@@ -179,6 +180,7 @@ CHOICES = {
     PGMetaMORLConfig: {
         "augment_estimate": ("surrogate", "evaluate"),
         "prediction_data": ("all", "adaptation"),
+        "task_selection": ("prediction", "random"),
     },
     PGMORLConfig: {"metric_units": ("raw", "normalised")},
     MOEADConfig: {"scalarisation": ("weighted-sum", "tchebycheff")},

@@ -23,7 +23,7 @@ from pgmm.ppo import make_batch
 from pgmm.runs import RunFolder
 from pgmm.settings import Settings
 from pgmm.trainer import train
-from pgmm.workbench import TrainingDivergedError
+from pgmm.workbench import TrainingDivergedError, Workbench
 
 TINY_PPO = PPOConfig(steps_per_task=64, num_envs=2, update_epochs=2, num_minibatches=2)
 
@@ -321,3 +321,25 @@ def test_a_refused_budget_leaves_no_run_folder_behind(tmp_path):
         train(settings("ra", total_steps=100), tmp_path / "run", progress="none")
     assert not (tmp_path / "run").exists()
     train(settings("ra"), tmp_path / "run", progress="none")  # the same folder works afterwards
+
+
+def test_random_task_selection_draws_the_tasks_as_meta_morl_and_fits_no_model(monkeypatch):
+    import pgmm.algorithms.pg_meta_morl as module
+
+    def no_selection(*args, **kwargs):
+        raise AssertionError("Algorithm 4 ran")
+
+    monkeypatch.setattr(module, "select_tasks", no_selection)
+    cfg = PGMetaMORLConfig(num_tasks=3, augment_preferences=0, task_selection="random")
+    run = RunConfig(env_id="mo-ToyPointMass-v0", total_steps=10_000)
+    bench, twin = Workbench(run, TINY_PPO), Workbench(run, TINY_PPO)
+    learner = module.PGMetaMORL(bench, cfg)
+    np.testing.assert_array_equal(learner.preferences, mo_metrics.uniform_weights(2, 3))
+    for _ in range(3):
+        learner.iterate()
+        # uniform on the simplex from the run's stream, the draws Meta-MORL makes
+        expected = mo_metrics.random_weights(2, 3, rng=twin.rng)
+        np.testing.assert_array_equal(learner.preferences, expected)
+    assert len(learner.archive) >= 1
+    bench.close()
+    twin.close()

@@ -341,6 +341,13 @@ class PGMetaMORLConfig:
             "F(π_θi)), the improvement task selection predicts)"
         ),
     )
+    task_selection: Literal["prediction", "random"] = field(
+        default="prediction",
+        metadata=_doc(
+            "how the next n tasks are chosen: 'prediction' (Algorithm 4) or 'random' (uniform "
+            "on the simplex each iteration, as Meta-MORL samples its tasks: an ablation)"
+        ),
+    )
 
     def __post_init__(self) -> None:
         _check_ints(self, "num_tasks", "adaptation_updates", "augment_epochs", "meta_updates")

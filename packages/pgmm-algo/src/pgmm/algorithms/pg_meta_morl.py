@@ -250,6 +250,8 @@ class PGMetaMORL:
 
     def _select_tasks(self, base: np.ndarray) -> np.ndarray:
         bench, cfg = self.bench, self.config
+        if cfg.task_selection == "random":
+            return mo_metrics.random_weights(bench.reward_dim, self.num_tasks, rng=bench.rng)
         model = ImprovementModel(window=cfg.prediction_window).fit(self.buffer)
         candidates = candidate_preferences(bench.reward_dim, cfg.candidates, rng=bench.rng)
         result = select_tasks(
