@@ -119,7 +119,7 @@ class Workbench:
         self._collectors: dict[int, RolloutCollector] = {}
         self._eval_envs: dict[tuple[int, int], gymnasium.vector.VectorEnv] = {}
         self._background: ThreadPoolExecutor | None = None
-        self._thread = threading.local()  # `cores_left` > 0 in :meth:`overlap`'s background
+        self._thread = threading.local()  # `beside` is True in :meth:`overlap`'s background
         self.env_kwargs = env_kwargs(run)
         self.lr_schedule = (0, run.total_steps)
         """Learning steps over which the step size decays: ``(start, end)``; an algorithm
@@ -144,7 +144,9 @@ class Workbench:
     # --- interaction ----------------------------------------------------------------------------
     def _physics_threads(self, num_envs: int) -> int:
         threads = physics_threads(self.run.threads, num_envs)
-        return max(1, threads - getattr(self._thread, "cores_left", 0))
+        if getattr(self._thread, "beside", False):  # leave the foreground its core
+            threads -= 1
+        return max(1, threads)
 
     def _make_vector_env(self, num_envs: int) -> gymnasium.vector.VectorEnv:
         return gymnasium.make_vec(
@@ -243,21 +245,22 @@ class Workbench:
         envs step on one physics thread fewer than the run's (``benchmarks/training.py``: with
         two cores, two physics threads beside an update gain almost nothing over running in
         turn, one gains) and numpy's BLAS is on one thread for both, as updates always run it.
-        Thread counts do not change results. Only evaluation belongs in the background: rollouts
-        would reuse its vector envs with its thread count. Returns both results; if either
-        raises, the other is still waited for, then the exception propagates (the
-        foreground's first). Counters and random streams are the caller's to keep apart: a
-        random stream must be drawn by one of the two only.
+        Thread counts do not change results. Only evaluation belongs in the background (rollouts
+        would reuse its vector envs with its thread count), and the foreground must neither
+        evaluate nor use the evaluated policies (their forward buffers are in use). Returns
+        both results; if either raises, the other is still waited for, then the exception
+        propagates (the foreground's first). Random streams are the caller's to keep apart: a
+        stream must be drawn by one of the two only.
         """
         if self._background is None:
             self._background = ThreadPoolExecutor(1, thread_name_prefix="pgmm-background")
 
         def in_background() -> _B:
-            self._thread.cores_left = 1
+            self._thread.beside = True
             try:
                 return background()
             finally:
-                self._thread.cores_left = 0
+                self._thread.beside = False
 
         with single_threaded_blas():
             future = self._background.submit(in_background)

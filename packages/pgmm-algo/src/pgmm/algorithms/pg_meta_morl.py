@@ -104,6 +104,7 @@ class PGMetaMORL:
         # lines 10, 11 and 13 side by side: F(π_θi) is measured (evaluation episodes) in a second
         # thread while Algorithm 3's PPO step and the meta-update run in this one; neither reads
         # F(π_θi) and the evaluation reads neither's results, only Algorithm 3's screening does.
+        # The evaluation uses `adapted` (and its forward buffers); this thread only its copies.
         def augment_and_meta_update() -> _AugmentStep | None:
             step = self._augment_step(tasks) if cfg.augment_preferences else None  # line 11
             # line 13: first-order meta-update on the adapted policies' data (Eq. 2)
