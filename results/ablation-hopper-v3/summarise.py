@@ -31,7 +31,8 @@ SEEDS = (0, 1, 2)
 
 def summarise_run(folder: Path) -> dict[str, float] | None:
     metrics_file, archive_file = folder / "metrics.csv", folder / "archive.json"
-    if not (metrics_file.exists() and archive_file.exists()):
+    finished = (folder / "done").exists() or (folder / "done.json").exists()  # run.sh, bench
+    if not finished:
         return None
     with metrics_file.open() as f:
         rows = list(csv.DictReader(f))
@@ -67,7 +68,7 @@ def main() -> None:
         runs = [summarise_run(folder / f"s{seed}") for seed in SEEDS]
         done = [r for r in runs if r is not None]
         if not done:
-            print(f"| {name} | not run yet | | | | |")
+            print(f"| {name} | no finished run yet | | | | |")
             continue
         h = [r["hypervolume"] / 1e9 for r in done]
         spread = statistics.pstdev(h)  # as Table I (numpy's std)
