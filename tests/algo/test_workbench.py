@@ -118,3 +118,19 @@ def test_phase_times_from_two_threads_are_all_counted():
         bench.close()
     # an update lost between the two threads would take at least a second off the sum
     assert 40_000 <= bench.counters.seconds["phase"] < 40_001
+
+
+def test_a_run_given_one_thread_overlaps_nothing():
+    bench = _bench(threads=1)
+    order: list[tuple[str, int]] = []
+    try:
+        result = bench.overlap(
+            lambda: order.append(("background", threading.get_ident())) or "b",
+            lambda: order.append(("foreground", threading.get_ident())) or "f",
+        )
+    finally:
+        bench.close()
+    assert result == ("b", "f")
+    here = threading.get_ident()
+    assert order == [("background", here), ("foreground", here)]
+    assert bench._background is None

@@ -35,7 +35,7 @@ import torch
 from gymnasium.vector import AutoresetMode
 
 from pgmm.config import PPOConfig, RunConfig
-from pgmm.envs import env_dims, physics_threads
+from pgmm.envs import available_cpus, env_dims, physics_threads
 from pgmm.evaluation import evaluate
 from pgmm.nets import StackedPolicy
 from pgmm.ppo import PPOBatch, linear_lr, make_batch, ppo_update, single_threaded_blas
@@ -250,8 +250,12 @@ class Workbench:
         evaluate nor use the evaluated policies (their forward buffers are in use). Returns
         both results; if either raises, the other is still waited for, then the exception
         propagates (the foreground's first). Random streams are the caller's to keep apart: a
-        stream must be drawn by one of the two only.
+        stream must be drawn by one of the two only. A run given one thread (``threads=1``,
+        as ``pgmm bench`` runs side by side and Ray tasks are) or one CPU runs the two in turn,
+        background first, so that it uses one core.
         """
+        if (available_cpus() if self.run.threads is None else self.run.threads) < 2:
+            return background(), foreground()
         if self._background is None:
             self._background = ThreadPoolExecutor(1, thread_name_prefix="pgmm-background")
 
