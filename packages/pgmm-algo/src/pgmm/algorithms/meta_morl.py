@@ -89,14 +89,7 @@ class MetaMORL:
             tasks = adapt_to_tasks(
                 bench, self.meta, weights, adaptation_updates=self.config.adaptation_updates
             )
-            # F of the adapted copies in a second thread beside the meta-update, which reads
-            # only their samples (as in PG-Meta-MORL)
-            objectives, _ = bench.overlap(
-                lambda: bench.evaluate(tasks.policy),
-                lambda: meta_update(
-                    bench, self.meta, self.meta_optimizer, tasks, updates=self.config.meta_updates
-                ),
-            )
+            objectives = bench.evaluate(tasks.policy)
             self.archive.add(
                 archive_entries(
                     bench,
@@ -106,6 +99,9 @@ class MetaMORL:
                     iteration=self.iteration,
                     origin="adapted",
                 )
+            )
+            meta_update(
+                bench, self.meta, self.meta_optimizer, tasks, updates=self.config.meta_updates
             )
         else:
             if self.finetune is None:
