@@ -252,7 +252,7 @@ class Workbench:
         propagates (the foreground's first). Random streams are the caller's to keep apart: a
         stream must be drawn by one of the two only. A run given one thread (``threads=1``,
         as ``pgmm bench`` runs side by side and Ray tasks are) or one CPU runs the two in turn,
-        background first, so that it uses one core.
+        background first (an error there stops it), so that it uses one core.
         """
         if (available_cpus() if self.run.threads is None else self.run.threads) < 2:
             return background(), foreground()
