@@ -35,7 +35,7 @@ import torch
 from gymnasium.vector import AutoresetMode
 
 from pgmm.config import PPOConfig, RunConfig
-from pgmm.envs import available_cpus, env_dims, physics_threads
+from pgmm.envs import env_dims, physics_threads
 from pgmm.evaluation import evaluate
 from pgmm.nets import StackedPolicy
 from pgmm.ppo import PPOBatch, linear_lr, make_batch, ppo_update, single_threaded_blas
@@ -254,7 +254,7 @@ class Workbench:
         as ``pgmm bench`` runs side by side and Ray tasks are) or one CPU runs the two in turn,
         background first (an error there stops it), so that it uses one core.
         """
-        if (available_cpus() if self.run.threads is None else self.run.threads) < 2:
+        if physics_threads(self.run.threads, 2) < 2:  # the run's thread budget, capped at 2
             return background(), foreground()
         if self._background is None:
             self._background = ThreadPoolExecutor(1, thread_name_prefix="pgmm-background")
