@@ -1,6 +1,8 @@
 """The PPO core's pure functions against hand-computed values, and the batched update against
 the autograd form of its loss (tests/algo/reference.py)."""
 
+from dataclasses import fields
+
 import numpy as np
 import pytest
 import torch
@@ -193,6 +195,41 @@ def test_make_batch_log_prob_options_and_no_scaling():
     adv, _ = gae(*(np.moveaxis(a, 1, 0) for a in arrays), gamma=0.9, gae_lambda=0.8)
     expected = (np.moveaxis(adv, 0, 1) * 0.5).sum(-1).reshape(2, -1)
     np.testing.assert_allclose(raw.advantages.numpy(), expected, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("recompute", [True, False])
+def test_make_batch_of_copies_is_the_batch_of_the_copied_rollout(recompute):
+    policy, rollout = _rollout()
+    copies = [1, 0, 0, 1, 1]
+    prefs = np.random.default_rng(0).dirichlet(np.ones(2), size=len(copies))
+    config = PPOConfig(gamma=0.9, gae_lambda=0.8)
+    ours = make_batch(
+        rollout, policy, prefs, config=config, recompute_log_prob=recompute, copies=copies
+    )
+    theirs = make_batch(
+        rollout.select(copies),
+        policy.select(copies),
+        prefs,
+        config=config,
+        recompute_log_prob=recompute,
+    )
+    for f in fields(PPOBatch):  # bit for bit: the same numbers, computed once per policy
+        assert torch.equal(getattr(ours, f.name), getattr(theirs, f.name)), f.name
+    assert not torch.equal(ours.advantages[1], ours.advantages[2])  # same data, own ω
+
+
+def test_make_batch_rejects_bad_copies():
+    policy, rollout = _rollout()
+    for copies, match in (
+        ([0, 2], r"copies: expected indices in \[0, 2\), got \[0, 2\]"),
+        ([], "copies: expected a non-empty list of policy indices"),
+        ([0.5], "copies: expected a non-empty list of policy indices"),
+    ):
+        prefs = np.ones((max(len(copies), 1), 2))
+        with pytest.raises(ValueError, match=match):
+            make_batch(rollout, policy, prefs, config=PPOConfig(), copies=copies)
+    with pytest.raises(ValueError, match=r"preferences: expected shape \[3, 2\]"):
+        make_batch(rollout, policy, np.ones((2, 2)), config=PPOConfig(), copies=[0, 1, 1])
 
 
 def test_make_batch_rejects_bad_preferences_and_policy():

@@ -709,6 +709,6 @@ def _backward_pairs(
 
 def _mlp(x: torch.Tensor, layers: Sequence[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
     for weight, bias in layers[:-1]:
-        x = torch.tanh(torch.baddbmm(bias, x, weight))
+        x = torch.baddbmm(bias, x, weight).tanh_()  # in place: one large allocation fewer
     weight, bias = layers[-1]
     return torch.baddbmm(bias, x, weight)

@@ -306,6 +306,7 @@ def make_batch(
     *,
     config: PPOConfig,
     recompute_log_prob: bool = True,
+    copies: ArrayLike | None = None,
 ) -> PPOBatch:
     """Per-objective GAE and preference-scalarised advantages for a rollout of K policies.
 
@@ -318,9 +319,9 @@ def make_batch(
     rollout : Rollout
         Data with leading axes ``[K, T, E]`` (see :class:`pgmm.rollout.Rollout`).
     policy : StackedPolicy
-        The K policies to be updated.
+        The K policies to be updated (with ``copies``: the K policies that sampled the rollout).
     preferences : array_like [K, m]
-        Preference ω of each policy.
+        Preference ω of each policy (with ``copies``: [len(copies), m], one per copy).
     config : PPOConfig
         Uses ``gamma``, ``gae_lambda`` and ``scale_rewards``.
     recompute_log_prob : bool, default True
@@ -329,11 +330,17 @@ def make_batch(
         before the first step, i.e. treats the normaliser's drift during the rollout as part of
         the environment, like normalising wrappers do. It requires ``policy`` to be (a copy
         of) the policy that collected the rollout; pass False for data of another policy.
+    copies : array_like of int, optional
+        The batch of copies of ``policy``'s rows instead, row j for a copy of policy
+        ``copies[j]`` (as :meth:`~pgmm.nets.StackedPolicy.select` makes them, unchanged since)
+        on that policy's samples, with its own preference: the very batch of
+        ``make_batch(rollout.select(copies), policy.select(copies), preferences)``, with the
+        GAE and the log-probabilities computed once per policy rather than once per copy.
 
     Returns
     -------
     PPOBatch
-        ``S = T·E`` samples per policy, in (t, e) order.
+        ``S = T·E`` samples per policy (per copy), in (t, e) order.
     """
     k, t_len, e = rollout.log_prob.shape
     if policy.num_policies != k:
@@ -341,9 +348,11 @@ def make_batch(
             f"policy: expected {k} policies to match the rollout, got {policy.num_policies}"
         )
     m = policy.reward_dim
+    rows = _copy_rows(copies, k)
+    n = k if rows is None else len(rows)
     prefs = np.asarray(preferences, dtype=np.float64)
-    if prefs.shape != (k, m):
-        raise ValueError(f"preferences: expected shape [{k}, {m}], got {list(prefs.shape)}")
+    if prefs.shape != (n, m):
+        raise ValueError(f"preferences: expected shape [{n}, {m}], got {list(prefs.shape)}")
     if not np.all(np.isfinite(prefs)):
         raise ValueError("preferences: expected finite values")
     s = t_len * e
@@ -363,17 +372,33 @@ def make_batch(
         gae_lambda=config.gae_lambda,
     )
     adv, returns = np.moveaxis(adv, 0, 1), np.moveaxis(returns, 0, 1)
+    ret_var = policy.ret_var.numpy()
+    if rows is not None:  # every policy-wise result above, row by row, for its copies
+        index = torch.from_numpy(rows)
+        obs, actions, log_prob = obs[index], actions[index], log_prob[index]
+        adv, returns, ret_var = adv[rows], returns[rows], ret_var[rows]
     weights = prefs
     if config.scale_rewards:
-        weights = prefs * np.sqrt(policy.ret_var.numpy() + NORM_EPS)
+        weights = prefs * np.sqrt(ret_var + NORM_EPS)
     scalar_adv = scalarise(adv, weights[:, None, None, :])
     return PPOBatch(
         obs=obs,
         actions=actions,
         log_prob=log_prob.to(torch.float32),
-        advantages=torch.from_numpy(scalar_adv.reshape(k, s).astype(np.float32)),
-        returns=torch.from_numpy(returns.reshape(k, s, m).astype(np.float32)),
+        advantages=torch.from_numpy(scalar_adv.reshape(n, s).astype(np.float32)),
+        returns=torch.from_numpy(returns.reshape(n, s, m).astype(np.float32)),
     )
+
+
+def _copy_rows(copies: ArrayLike | None, k: int) -> np.ndarray | None:
+    if copies is None:
+        return None
+    rows = np.asarray(copies)
+    if rows.ndim != 1 or not len(rows) or not np.issubdtype(rows.dtype, np.integer):
+        raise ValueError(f"copies: expected a non-empty list of policy indices, got {copies!r}")
+    if rows.min() < 0 or rows.max() >= k:
+        raise ValueError(f"copies: expected indices in [0, {k}), got {rows.tolist()}")
+    return rows.astype(np.int64)
 
 
 # --------------------------------------------------------------------------------- update

@@ -285,11 +285,12 @@ class Workbench:
         k, m = policy.num_policies, self.reward_dim
         unit = np.tile(np.eye(m), (k, 1))
         batch = make_batch(
-            rollout.replicate(m),
-            policy.replicate(m),
+            rollout,
+            policy,
             unit,
             config=self.ppo,
             recompute_log_prob=False,
+            copies=np.repeat(np.arange(k), m),  # copy j of policy k at k·m + j
         )
         return batch.advantages.reshape(k, m, -1)
 

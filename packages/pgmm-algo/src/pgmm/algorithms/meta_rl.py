@@ -49,7 +49,8 @@ def adapt_to_tasks(
     rollout_d = bench.collect(meta, where="meta-policy rollout D")
     adapted = meta.replicate(n)
     optimizer = make_optimizer(adapted, bench.ppo)
-    batch_d = make_batch(rollout_d.replicate(n), adapted, preferences, config=bench.ppo)
+    # n copies of θ's samples, one preference each (GAE and log-probabilities once, for θ)
+    batch_d = make_batch(rollout_d, meta, preferences, config=bench.ppo, copies=[0] * n)
     for _ in range(adaptation_updates):
         bench.update(adapted, optimizer, batch_d, where="adaptation (Eq. 1)")
     rollout_i = bench.collect(adapted, where="adapted-policy rollouts D_i")

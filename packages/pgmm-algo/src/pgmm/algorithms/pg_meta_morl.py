@@ -158,8 +158,7 @@ class PGMetaMORL:
         parents = np.repeat(np.arange(n), big_m)
         weights = mo_metrics.random_weights(m, n * big_m, rng=bench.rng)
         augmented = adapted.select(parents.tolist())
-        parent_rollout = rollout.select(parents.tolist())
-        batch = make_batch(parent_rollout, augmented, weights, config=bench.ppo)
+        batch = make_batch(rollout, adapted, weights, config=bench.ppo, copies=parents)
         optimizer = make_optimizer(augmented, bench.ppo)
         bench.update(
             augmented, optimizer, batch, where="data augment (Alg. 3)", epochs=cfg.augment_epochs
