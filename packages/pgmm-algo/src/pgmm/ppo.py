@@ -35,7 +35,7 @@ from __future__ import annotations
 import contextlib
 import functools
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import torch
@@ -402,6 +402,28 @@ def _copy_rows(copies: ArrayLike | None, k: int) -> np.ndarray | None:
 
 
 # --------------------------------------------------------------------------------- update
+class PartUpdater(Protocol):
+    """Runs part of a stack's :func:`update_steps` elsewhere meanwhile
+    (:class:`pgmm.update_worker.UpdateWorker`)."""
+
+    def acquire(self) -> bool:
+        """Reserve it for one update if it can take one now; never waits."""
+        ...
+
+    def split_update_steps(
+        self,
+        policy: StackedPolicy,
+        optimizer: torch.optim.Optimizer,
+        data: list[np.ndarray],
+        orders: list[np.ndarray],
+        config: PPOConfig,
+        learning_rate: float,
+        size: int,
+    ) -> dict[str, np.ndarray]:
+        """:func:`update_steps`, part of the rows here and part there; releases it."""
+        ...
+
+
 _STATS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
 
 
@@ -414,6 +436,7 @@ def ppo_update(
     config: PPOConfig,
     learning_rate: float,
     generator: torch.Generator | None = None,
+    worker: PartUpdater | None = None,
 ) -> dict[str, np.ndarray]:
     """One PPO update of all K policies: ``update_epochs`` × ``num_minibatches`` steps.
 
@@ -430,7 +453,9 @@ def ppo_update(
     ``max_grad_norm``, then one Adam step at ``learning_rate``. Observations are normalised
     once, with the moments the policies have now (the update does not change them). numpy's
     BLAS runs on one thread during the update (as torch does by default here): these matrices
-    are too small to gain from more, and on a shared machine idle BLAS threads spin.
+    are too small to gain from more, and on a shared machine idle BLAS threads spin. With a
+    ``worker`` (:class:`pgmm.update_worker.UpdateWorker`) that is ready and idle, about half of
+    the K policies are updated in its process meanwhile, with the same results.
 
     Returns
     -------
@@ -451,7 +476,7 @@ def ppo_update(
             f"({need} per minibatch), got {s}"
         )
     with single_threaded_blas():
-        return _ppo_update(policy, optimizer, batch, config, learning_rate, generator, size)
+        return _ppo_update(policy, optimizer, batch, config, learning_rate, generator, size, worker)
 
 
 def _ppo_update(
@@ -462,15 +487,43 @@ def _ppo_update(
     learning_rate: float,
     generator: torch.Generator | None,
     size: int,
+    worker: PartUpdater | None,
 ) -> dict[str, np.ndarray]:
     k, s = batch.num_policies, batch.num_samples
-    used = size * config.num_minibatches
     with torch.no_grad():
         x_all = policy.normalize_observations(batch.obs).numpy()
     data = [x_all] + [
         np.asarray(t.detach().numpy(), dtype=np.float32)
         for t in (batch.actions, batch.log_prob, batch.advantages, batch.returns)
     ]
+    # every epoch's shuffles drawn up front, in the order the epochs would draw them
+    orders = [
+        torch.rand(k, s, generator=generator).argsort(dim=1).numpy()
+        for _ in range(config.update_epochs)
+    ]
+    if worker is not None and k > 1 and worker.acquire():
+        return worker.split_update_steps(
+            policy, optimizer, data, orders, config, learning_rate, size
+        )
+    return update_steps(policy, optimizer, data, orders, config, learning_rate, size)
+
+
+def update_steps(
+    policy: StackedPolicy,
+    optimizer: torch.optim.Optimizer,
+    data: list[np.ndarray],
+    orders: list[np.ndarray],
+    config: PPOConfig,
+    learning_rate: float,
+    size: int,
+) -> dict[str, np.ndarray]:
+    """The steps of :func:`ppo_update` once its inputs are numpy: ``data`` = normalised
+    observations, actions, old log-probabilities, advantages and returns, each ``[K, S, ...]``
+    float32, ``orders`` = each epoch's shuffle ``[K, S]``. Row k of every input and output
+    belongs to policy k alone, so a stack's rows can be updated in parts
+    (:mod:`pgmm.update_worker`)."""
+    k = policy.num_policies
+    used = size * config.num_minibatches
     for group in optimizer.param_groups:
         group["lr"] = learning_rate
     log_std = policy.log_std.detach().numpy()  # a live view: follows the Adam steps
@@ -479,8 +532,7 @@ def _ppo_update(
     ws = _LossWorkspace(steps, k, size, policy.act_dim, policy.reward_dim)
     adam_step = _AdamStep(optimizer)
     step = 0
-    for _ in range(config.update_epochs):
-        order = torch.rand(k, s, generator=generator).argsort(dim=1).numpy()
+    for order in orders:
         x_e, act_e, old_e, adv_e, ret_e = (d[rows, order] for d in data)
         # Minibatch advantage normalisation for the whole epoch at once: the same per-row
         # operations as minibatch by minibatch.

@@ -40,6 +40,7 @@ from pgmm.evaluation import evaluate
 from pgmm.nets import StackedPolicy
 from pgmm.ppo import PPOBatch, linear_lr, make_batch, ppo_update, single_threaded_blas
 from pgmm.rollout import Rollout, RolloutCollector
+from pgmm.update_worker import UpdateWorker, shared_worker
 
 _B = TypeVar("_B")
 _F = TypeVar("_F")
@@ -120,6 +121,7 @@ class Workbench:
         self._eval_envs: dict[tuple[int, int], gymnasium.vector.VectorEnv] = {}
         self._background: ThreadPoolExecutor | None = None
         self._thread = threading.local()  # `beside` is True in :meth:`overlap`'s background
+        self._overlapping = False  # True while :meth:`overlap` runs its two pieces
         self.env_kwargs = env_kwargs(run)
         self.lr_schedule = (0, run.total_steps)
         """Learning steps over which the step size decays: ``(start, end)``; an algorithm
@@ -268,11 +270,14 @@ class Workbench:
 
         with single_threaded_blas():
             future = self._background.submit(in_background)
+            self._overlapping = True  # the second core is the background's
             try:
                 result = foreground()
             except BaseException:
                 future.exception()  # waits; the foreground's error is the one to report
                 raise
+            finally:
+                self._overlapping = False
             return future.result(), result
 
     # --- learning -------------------------------------------------------------------------------
@@ -313,11 +318,21 @@ class Workbench:
             config=config,
             learning_rate=self.learning_rate(),
             generator=self.torch_generator,
+            worker=self._update_worker(),
         )
         self.counters.add_time("update", started)
         check_finite(where, **{f"loss '{k}'": v for k, v in stats.items()})
         check_finite(where, parameters=policy.flat_parameters)
         return stats
+
+    def _update_worker(self) -> UpdateWorker | None:
+        # A run with two cores updates half of a stack in a second process (the same results),
+        # unless :meth:`overlap` has given the second core to an evaluation (measured: Algorithm
+        # 3's step took 118 ms split beside it, 105 ms whole); a run given one thread (side by
+        # side with others, a Ray task) keeps to its core.
+        if self._overlapping or physics_threads(self.run.threads, 2) < 2:
+            return None
+        return shared_worker()
 
     def ppo_iteration(
         self,
