@@ -27,6 +27,7 @@ import subprocess
 import sys
 import threading
 import traceback
+import warnings
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING, Any
 
@@ -69,21 +70,22 @@ class UpdateWorker:
             )
         self._conn = Connection(ours.detach())
         self._ready = False
+        self._warned = False
         self._lock = threading.Lock()
 
     def acquire(self) -> bool:
         """Reserve the worker for one update if it is ready and idle; never waits."""
         if not self._lock.acquire(blocking=False):
             return False
-        try:
-            if not self._ready and self._process.poll() is None and self._conn.poll():
-                self._ready = self._receive() == "ready"
-        except BaseException:
-            self._lock.release()
-            raise
-        if not self._ready:
-            self._lock.release()
-        return self._ready
+        if not self._ready and self._alive() and self._conn.poll():
+            try:
+                self._ready = self._conn.recv() == ("ready", None)
+            except (EOFError, OSError):
+                self._ready = False
+        if self._ready and self._alive():
+            return True
+        self._lock.release()
+        return False
 
     def split_update_steps(
         self,
@@ -95,14 +97,14 @@ class UpdateWorker:
         learning_rate: float,
         size: int,
     ) -> dict[str, np.ndarray]:
-        """:func:`pgmm.ppo.update_steps` with rows ``K // 2 + K % 2`` onward in the worker, the
-        others here, each on copies (policy rows and their Adam states) written back at the
-        end; call after :meth:`acquire` returned True (this releases the worker)."""
+        """:func:`pgmm.ppo.update_steps` with rows ``K - K // 2`` onward in the worker and the
+        others here, each on copies of the rows (parameters and Adam states) written back at
+        the end; call after :meth:`acquire` returned True (this releases the worker). If the
+        worker fails, its rows are updated here after ours (the same numbers again)."""
         k = policy.num_policies
         here = k - k // 2
-        sent = False
         try:
-            self._conn.send(
+            sent = self._send(
                 {
                     "sizes": (policy.obs_dim, policy.act_dim, policy.reward_dim),
                     "hidden_sizes": policy.hidden_sizes,
@@ -113,57 +115,65 @@ class UpdateWorker:
                     "config": config,
                     "learning_rate": learning_rate,
                     "size": size,
+                    "first_row": here,
                 }
             )
-            sent = True
-            part = policy.select(range(here))
-            part_optimizer = make_optimizer(part, config)
-            for r in range(here):
-                load_optimizer_policy_state(part_optimizer, r, optimizer_policy_state(optimizer, r))
-            stats = update_steps(
-                part,
-                part_optimizer,
-                [d[:here] for d in data],
-                [o[:here] for o in orders],
-                config,
-                learning_rate,
-                size,
-            )
-        except BaseException:
-            if sent:  # take the worker's answer off the pipe before it serves another update
-                with contextlib.suppress(RuntimeError):
-                    self._receive()
-            self._lock.release()
-            raise
-        try:
-            remote = self._receive()
+            try:
+                ours = _update_rows(
+                    policy, optimizer, range(here), data, orders, config, learning_rate, size
+                )
+            finally:
+                theirs = self._result() if sent else None  # off the pipe, whatever happened
         finally:
             self._lock.release()
-        with torch.no_grad():
-            policy.flat_parameters[:here].copy_(part.flat_parameters)
-            policy.flat_parameters[here:].copy_(torch.from_numpy(remote["flat"]))
-            policy.flat_gradients[:here].copy_(part.flat_gradients)
-            policy.flat_gradients[here:].copy_(torch.from_numpy(remote["grad"]))
-        for r in range(here):
-            load_optimizer_policy_state(optimizer, r, optimizer_policy_state(part_optimizer, r))
-        for r, state in enumerate(remote["adam"], start=here):
-            tensors = {name: torch.from_numpy(value) for name, value in state.items()}
-            load_optimizer_policy_state(optimizer, r, tensors)
+        if theirs is None:
+            theirs = _update_rows(
+                policy, optimizer, range(here, k), data, orders, config, learning_rate, size
+            )
+        for part in (ours, theirs):
+            _write_back(policy, optimizer, part)
         return {
-            name: np.concatenate([values, remote["stats"][name]]) for name, values in stats.items()
+            name: np.concatenate([ours["stats"][name], theirs["stats"][name]])
+            for name in ours["stats"]
         }
 
-    def _receive(self) -> Any:
+    def _alive(self) -> bool:
+        if self._process.poll() is None:
+            return True
+        if not self._warned:
+            self._warned = True
+            warnings.warn(
+                f"pgmm update worker: the process ended (exit code {self._process.returncode});"
+                " PPO updates run whole in this process from now on (the same results, slower)",
+                RuntimeWarning,
+                stacklevel=4,
+            )
+        return False
+
+    def _send(self, message: dict[str, Any]) -> bool:
+        try:
+            self._conn.send(message)
+        except OSError:  # the process has ended
+            self._process.wait()
+            self._alive()
+            return False
+        return True
+
+    def _result(self) -> dict[str, Any] | None:
         try:
             status, value = self._conn.recv()
-        except (EOFError, OSError):
-            try:
-                code = self._process.wait(1.0)
-            except subprocess.TimeoutExpired:
-                code = None
-            raise RuntimeError(f"update worker: the process ended (exit code {code})") from None
-        if status == "error":
-            raise RuntimeError(f"update worker: the update failed there:\n{value}")
+        except (EOFError, OSError):  # the process has ended
+            self._process.wait()
+            self._alive()
+            return None
+        if status == "error":  # the rows are updated here instead: a real error is raised here
+            warnings.warn(
+                f"pgmm update worker: its part of the update failed there, so it runs here:\n"
+                f"{value}",
+                RuntimeWarning,
+                stacklevel=4,
+            )
+            return None
         return value
 
     def close(self) -> None:
@@ -201,6 +211,53 @@ def _state_arrays(optimizer: torch.optim.Optimizer, k: int) -> dict[str, np.ndar
     return {name: value.numpy() for name, value in optimizer_policy_state(optimizer, k).items()}
 
 
+def _update_rows(
+    policy: StackedPolicy,
+    optimizer: torch.optim.Optimizer,
+    rows: range,
+    data: list[np.ndarray],
+    orders: list[np.ndarray],
+    config: PPOConfig,
+    learning_rate: float,
+    size: int,
+) -> dict[str, Any]:
+    # update_steps on copies of the rows (parameters and Adam states); the stack is untouched
+    part = policy.select(rows)
+    part_optimizer = make_optimizer(part, config)
+    for j, r in enumerate(rows):
+        load_optimizer_policy_state(part_optimizer, j, optimizer_policy_state(optimizer, r))
+    rows_of = slice(rows.start, rows.stop)
+    stats = update_steps(
+        part,
+        part_optimizer,
+        [d[rows_of] for d in data],
+        [o[rows_of] for o in orders],
+        config,
+        learning_rate,
+        size,
+    )
+    return {
+        "rows": rows,
+        "flat": part.flat_parameters.numpy(),
+        "grad": part.flat_gradients.numpy(),
+        "adam": [_state_arrays(part_optimizer, j) for j in range(len(rows))],
+        "stats": stats,
+    }
+
+
+def _write_back(
+    policy: StackedPolicy, optimizer: torch.optim.Optimizer, part: dict[str, Any]
+) -> None:
+    rows = part["rows"]
+    rows_of = slice(rows.start, rows.stop)
+    with torch.no_grad():
+        policy.flat_parameters[rows_of].copy_(torch.from_numpy(part["flat"]))
+        policy.flat_gradients[rows_of].copy_(torch.from_numpy(part["grad"]))
+    for r, state in zip(rows, part["adam"], strict=True):
+        tensors = {name: torch.from_numpy(value) for name, value in state.items()}
+        load_optimizer_policy_state(optimizer, r, tensors)
+
+
 _CHILD = "import sys; from pgmm.update_worker import _serve; _serve(int(sys.argv[1]))"
 
 
@@ -211,7 +268,7 @@ def _serve(fd: int) -> None:
     torch.set_num_threads(1)
     with threadpool_limits(limits=1, user_api="blas"):
         make_optimizer(StackedPolicy(1, 1, 1, 1), _default_config())  # torch.optim's imports
-        conn.send(("ready", "ready"))
+        conn.send(("ready", None))
         while True:
             try:
                 message = conn.recv()
@@ -252,9 +309,11 @@ def _update_part(message: dict[str, Any]) -> dict[str, Any]:
         message["learning_rate"],
         message["size"],
     )
+    k = policy.num_policies
     return {
+        "rows": range(message["first_row"], message["first_row"] + k),
         "flat": policy.flat_parameters.numpy(),
         "grad": policy.flat_gradients.numpy(),
-        "adam": [_state_arrays(optimizer, r) for r in range(len(flat))],
+        "adam": [_state_arrays(optimizer, r) for r in range(k)],
         "stats": stats,
     }
