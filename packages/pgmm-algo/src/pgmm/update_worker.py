@@ -72,6 +72,7 @@ class UpdateWorker:
         self._ready = False
         self._warned = False
         self._lock = threading.Lock()
+        self._parts = _Parts()
 
     def acquire(self) -> bool:
         """Reserve the worker for one update if it is ready and idle; never waits."""
@@ -105,30 +106,25 @@ class UpdateWorker:
         here = k - k // 2
         try:
             sent = self._send(
-                {
-                    "sizes": (policy.obs_dim, policy.act_dim, policy.reward_dim),
-                    "hidden_sizes": policy.hidden_sizes,
-                    "flat": policy.flat_parameters[here:].numpy().copy(),
-                    "adam": [_state_arrays(optimizer, r) for r in range(here, k)],
-                    "data": [d[here:] for d in data],
-                    "orders": [o[here:] for o in orders],
-                    "config": config,
-                    "learning_rate": learning_rate,
-                    "size": size,
-                    "first_row": here,
-                }
+                _part_message(
+                    policy, optimizer, range(here, k), data, orders, config, learning_rate, size
+                )
             )
             try:
-                ours = _update_rows(
-                    policy, optimizer, range(here), data, orders, config, learning_rate, size
+                ours = self._parts.update(
+                    _part_message(
+                        policy, optimizer, range(here), data, orders, config, learning_rate, size
+                    )
                 )
             finally:
                 theirs = self._result() if sent else None  # off the pipe, whatever happened
         finally:
             self._lock.release()
         if theirs is None:
-            theirs = _update_rows(
-                policy, optimizer, range(here, k), data, orders, config, learning_rate, size
+            theirs = self._parts.update(
+                _part_message(
+                    policy, optimizer, range(here, k), data, orders, config, learning_rate, size
+                )
             )
         for part in (ours, theirs):
             _write_back(policy, optimizer, part)
@@ -211,7 +207,7 @@ def _state_arrays(optimizer: torch.optim.Optimizer, k: int) -> dict[str, np.ndar
     return {name: value.numpy() for name, value in optimizer_policy_state(optimizer, k).items()}
 
 
-def _update_rows(
+def _part_message(
     policy: StackedPolicy,
     optimizer: torch.optim.Optimizer,
     rows: range,
@@ -221,28 +217,62 @@ def _update_rows(
     learning_rate: float,
     size: int,
 ) -> dict[str, Any]:
-    # update_steps on copies of the rows (parameters and Adam states); the stack is untouched
-    part = policy.select(rows)
-    part_optimizer = make_optimizer(part, config)
-    for j, r in enumerate(rows):
-        load_optimizer_policy_state(part_optimizer, j, optimizer_policy_state(optimizer, r))
+    # what update_steps needs for some rows of a stack, as numpy (sent to the worker as it is)
     rows_of = slice(rows.start, rows.stop)
-    stats = update_steps(
-        part,
-        part_optimizer,
-        [d[rows_of] for d in data],
-        [o[rows_of] for o in orders],
-        config,
-        learning_rate,
-        size,
-    )
     return {
         "rows": rows,
-        "flat": part.flat_parameters.numpy(),
-        "grad": part.flat_gradients.numpy(),
-        "adam": [_state_arrays(part_optimizer, j) for j in range(len(rows))],
-        "stats": stats,
+        "sizes": (policy.obs_dim, policy.act_dim, policy.reward_dim),
+        "hidden_sizes": policy.hidden_sizes,
+        "flat": policy.flat_parameters[rows_of].numpy(),
+        "adam": [_state_arrays(optimizer, r) for r in rows],
+        "data": [d[rows_of] for d in data],
+        "orders": [o[rows_of] for o in orders],
+        "config": config,
+        "learning_rate": learning_rate,
+        "size": size,
     }
+
+
+class _Parts:
+    """update_steps on copies of some rows of a stack, in stacks kept per shape (fresh ones
+    would pay for their first-touch allocations at every update)."""
+
+    def __init__(self) -> None:
+        self._stacks: dict[tuple[Any, ...], tuple[StackedPolicy, torch.optim.Optimizer]] = {}
+
+    def update(self, message: dict[str, Any]) -> dict[str, Any]:
+        flat, config = message["flat"], message["config"]
+        key = (len(flat), message["sizes"], message["hidden_sizes"], config.adam_eps)
+        if key not in self._stacks:
+            policy = StackedPolicy(
+                len(flat),
+                *message["sizes"],
+                hidden_sizes=message["hidden_sizes"],
+                _initialise=False,
+            )
+            self._stacks[key] = policy, make_optimizer(policy, config)
+        policy, optimizer = self._stacks[key]
+        with torch.no_grad():
+            policy.flat_parameters.copy_(torch.from_numpy(flat))
+        for r, state in enumerate(message["adam"]):
+            tensors = {name: torch.from_numpy(value) for name, value in state.items()}
+            load_optimizer_policy_state(optimizer, r, tensors)
+        stats = update_steps(
+            policy,
+            optimizer,
+            message["data"],
+            message["orders"],
+            config,
+            message["learning_rate"],
+            message["size"],
+        )
+        return {
+            "rows": message["rows"],
+            "flat": policy.flat_parameters.numpy().copy(),
+            "grad": policy.flat_gradients.numpy().copy(),
+            "adam": [_state_arrays(optimizer, r) for r in range(len(flat))],
+            "stats": stats,
+        }
 
 
 def _write_back(
@@ -268,6 +298,7 @@ def _serve(fd: int) -> None:
     torch.set_num_threads(1)
     with threadpool_limits(limits=1, user_api="blas"):
         make_optimizer(StackedPolicy(1, 1, 1, 1), _default_config())  # torch.optim's imports
+        parts = _Parts()
         conn.send(("ready", None))
         while True:
             try:
@@ -277,7 +308,7 @@ def _serve(fd: int) -> None:
             if message is None:
                 return
             try:
-                conn.send(("ok", _update_part(message)))
+                conn.send(("ok", parts.update(message)))
             except Exception:
                 conn.send(("error", traceback.format_exc()))
 
@@ -286,34 +317,3 @@ def _default_config() -> PPOConfig:
     from pgmm.config import PPOConfig
 
     return PPOConfig()
-
-
-def _update_part(message: dict[str, Any]) -> dict[str, Any]:
-    flat = message["flat"]
-    config = message["config"]
-    policy = StackedPolicy(
-        len(flat), *message["sizes"], hidden_sizes=message["hidden_sizes"], _initialise=False
-    )
-    with torch.no_grad():
-        policy.flat_parameters.copy_(torch.from_numpy(flat))
-    optimizer = make_optimizer(policy, config)
-    for r, state in enumerate(message["adam"]):
-        tensors = {name: torch.from_numpy(value) for name, value in state.items()}
-        load_optimizer_policy_state(optimizer, r, tensors)
-    stats = update_steps(
-        policy,
-        optimizer,
-        message["data"],
-        message["orders"],
-        config,
-        message["learning_rate"],
-        message["size"],
-    )
-    k = policy.num_policies
-    return {
-        "rows": range(message["first_row"], message["first_row"] + k),
-        "flat": policy.flat_parameters.numpy(),
-        "grad": policy.flat_gradients.numpy(),
-        "adam": [_state_arrays(optimizer, r) for r in range(k)],
-        "stats": stats,
-    }
