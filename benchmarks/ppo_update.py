@@ -21,7 +21,10 @@ copies, 10 epochs; Algorithm 3: K = 24, one epoch; meta-update: K = 1 on the 6 x
 samples, 10 epochs), each in a fresh process, best CPU time (all the process's threads) of a
 few repeats, with one torch thread; with ``--before DIR`` (a checkout of an older commit, e.g.
 ``git worktree add /tmp/before 4e3b321``) the same measurement of that checkout's sources,
-alternately, with numpy's default BLAS threads and with one.
+alternately, with numpy's default BLAS threads and with one. Then the same updates on the wall
+clock in this process alone and with half of each stack's policies in the update worker process
+(:mod:`pgmm.update_worker`, which training runs with two cores use outside the evaluation beside
+the updates).
 
     python benchmarks/ppo_update.py [--quick] [--before DIR]
 """
@@ -67,13 +70,13 @@ def best_of(fn, repeats: int) -> float:
     return min(times)
 
 
-def random_batch(k: int, generator: torch.Generator) -> PPOBatch:
+def random_batch(k: int, generator: torch.Generator, samples: int = S) -> PPOBatch:
     return PPOBatch(
-        obs=torch.randn(k, S, OBS, dtype=torch.float64, generator=generator),
-        actions=torch.randn(k, S, ACT, generator=generator),
-        log_prob=torch.randn(k, S, generator=generator) - 8.0,
-        advantages=torch.randn(k, S, generator=generator),
-        returns=torch.randn(k, S, M, generator=generator),
+        obs=torch.randn(k, samples, OBS, dtype=torch.float64, generator=generator),
+        actions=torch.randn(k, samples, ACT, generator=generator),
+        log_prob=torch.randn(k, samples, generator=generator) - 8.0,
+        advantages=torch.randn(k, samples, generator=generator),
+        returns=torch.randn(k, samples, M, generator=generator),
     )
 
 
@@ -283,6 +286,64 @@ def iteration_updates(repeats: int) -> list[float]:
     return best
 
 
+def split_updates(repeats: int) -> list[tuple[float, float]]:
+    """Best wall seconds of each update of ITERATION_UPDATES in this process alone and with
+    half of the policies in the update worker (:mod:`pgmm.update_worker`), alternately."""
+    from pgmm.update_worker import shared_worker
+
+    worker = shared_worker()
+    assert worker is not None
+    deadline = time.monotonic() + 120
+    while not worker.acquire():  # wait until it has started
+        assert time.monotonic() < deadline, "the update worker did not start"
+        time.sleep(0.05)
+    worker._lock.release()
+    generator = torch.Generator().manual_seed(0)
+    best = []
+    for _, k, samples, epochs in ITERATION_UPDATES:
+        config = dataclasses.replace(CONFIG, update_epochs=epochs)
+        batch = random_batch(k, generator, samples)
+        runs = {}
+        for name, use in (("whole", None), ("split", worker)):
+            policy = StackedPolicy(k, OBS, ACT, M, generator=torch.Generator().manual_seed(1))
+            optimizer = make_optimizer(policy, config)
+            runs[name] = partial(
+                ppo_update,
+                policy,
+                optimizer,
+                batch,
+                config=config,
+                learning_rate=3e-4,
+                worker=use,
+            )
+            runs[name]()  # warm-up (and Adam's state)
+        times: dict[str, list[float]] = {"whole": [], "split": []}
+        for _ in range(repeats):
+            for name, run in runs.items():
+                start = time.perf_counter()
+                run()
+                times[name].append(time.perf_counter() - start)
+        best.append((min(times["whole"]), min(times["split"])))
+    return best
+
+
+def print_split_updates(repeats: int) -> None:
+    print(
+        "The same updates on the wall clock: in this process alone, and with the policies after "
+        f"the first half in the update worker process (bit-identical results); best of {repeats}"
+    )
+    print(f"{'update':<22} {'K':>3} {'whole ms':>9} {'split ms':>9} {'split/whole':>12}")
+    results = split_updates(repeats)
+    for (label, k, _, _), (whole, split) in zip(ITERATION_UPDATES, results, strict=True):
+        print(f"{label:<22} {k:>3} {whole * 1e3:>9.0f} {split * 1e3:>9.0f} {split / whole:>12.2f}")
+    whole, split = (sum(t[i] for t in results) for i in (0, 1))
+    print(
+        f"{'iteration total':<22} {'':>3} {whole * 1e3:>9.0f} {split * 1e3:>9.0f} "
+        f"{split / whole:>12.2f}"
+    )
+    print()
+
+
 def iteration_updates_of(tree: Path, repeats: int, blas_threads: int | None = None) -> list[float]:
     """:func:`iteration_updates` in a fresh process running the sources of checkout ``tree``
     (with numpy's BLAS limited to ``blas_threads`` threads if given)."""
@@ -340,6 +401,7 @@ def main() -> None:
         print(json.dumps(iteration_updates(args.iteration_child)))
         return
     print_iteration_updates(args.before, 1 if args.quick else 3, 1 if args.quick else 3)
+    print_split_updates(1 if args.quick else 5)
     if args.iteration_only:
         return
     repeats = 1 if args.quick else 3
