@@ -18,6 +18,8 @@ evaluation steps run slower, on one physics thread, so eval/rollout counts them 
 speed they ran). ``--before DIR`` runs the same with the sources
 of another checkout (e.g. ``git worktree add /tmp/before <commit>``) in the same invocation,
 run for run alternately, so that both are measured under the same machine load.
+``--without-worker`` adds a row of this checkout with ``PGMM_UPDATE_WORKER=0``: every PPO update
+in the training process, none of it in the update worker (:mod:`pgmm.update_worker`).
 ``--threads 1 2`` does the same for physics thread counts (``RunConfig.threads``, ``--threads``
 of ``pgmm train``): one row per count, run for run alternately, and a speed-up line per
 environment (each count's steps/s over the first count's, end to end, in the rollouts and in
@@ -209,9 +211,14 @@ def _count_batched_steps() -> tuple[dict[str, dict[int, int]], dict[str, float]]
 
 
 def run_child(
-    tree: Path, env_id: str, algo: str, total_steps: int, threads: int | None = None
+    tree: Path,
+    env_id: str,
+    algo: str,
+    total_steps: int,
+    threads: int | None = None,
+    extra_env: dict[str, str] | None = None,
 ) -> dict[str, float]:
-    env = dict(os.environ)
+    env = {**os.environ, **(extra_env or {})}
     env["PYTHONPATH"] = os.pathsep.join(str(tree / "packages" / p / "src") for p in PACKAGES)
     env.setdefault("MUJOCO_GL", "egl")
     command = [sys.executable, str(Path(__file__).resolve()), "--child", "--env", env_id]
@@ -263,6 +270,11 @@ def main() -> None:
     parser.add_argument(
         "--threads", type=int, nargs="+", help="physics thread counts, one row each"
     )
+    parser.add_argument(
+        "--without-worker",
+        action="store_true",
+        help="also a row of this checkout with PGMM_UPDATE_WORKER=0 (no update worker process)",
+    )
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     steps = int(args.total_steps)
@@ -273,8 +285,11 @@ def main() -> None:
 
     envs = ENVS if args.env == "all" else tuple(args.env.split(","))
     trees = [("now", HERE)] + ([("before", args.before)] if args.before else [])
+    if args.without_worker:
+        trees.insert(1, ("no-wkr", HERE))
     counts: list[int | None] = list(args.threads) if args.threads else [None]
     rows = [(name, tree, t) for name, tree in trees for t in counts]
+    extra_env = {"no-wkr": {"PGMM_UPDATE_WORKER": "0"}}
     print(
         f"{args.algo}, {steps:,}-step budget, default config, {args.repeats} run(s) per row "
         f"(median); physics = raw batched vector-env steps/s of the same copies, no policy"
@@ -292,7 +307,8 @@ def main() -> None:
         }
         for _ in range(args.repeats):
             for name, tree, t in rows:  # alternately, so all see the same machine load
-                runs[name, t].append(ratios(run_child(tree, env_id, args.algo, steps, t)))
+                result = run_child(tree, env_id, args.algo, steps, t, extra_env.get(name))
+                runs[name, t].append(ratios(result))
         medians = {}
         for name, _, t in rows:
             med = {

@@ -171,3 +171,14 @@ def test_workbench_splits_only_with_two_cores_and_outside_overlap():
     finally:
         one.close()
         two.close()
+
+
+def test_pgmm_update_worker_0_turns_it_off(monkeypatch):
+    monkeypatch.setenv("PGMM_UPDATE_WORKER", "0")
+    assert shared_worker() is None
+    run = RunConfig(env_id="mo-HalfCheetah-v2", total_steps=10_000, threads=2)
+    bench = Workbench(run, dataclasses.replace(CONFIG, steps_per_task=64, num_envs=2))
+    try:
+        assert bench._update_worker() is None
+    finally:
+        bench.close()

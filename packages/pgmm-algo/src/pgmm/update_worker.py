@@ -10,10 +10,10 @@ elementwise operations (``tests/algo/test_update_worker.py``).
 A second process rather than a second thread: these minibatch steps are many small numpy and
 torch calls, which two threads of one process mostly take in turn (the GIL, the BLAS
 library's lock; a split over two threads measured slower than the whole update, README
-"Performance"), while two processes each run at their own core's speed. The worker is spawned
+"Performance"), while two processes each run at their own core's speed. The worker is started
 once per process (:func:`shared_worker`) as a fresh interpreter that imports only this
-package's training engine, and
-until it is ready, or while another thread uses it, updates run whole in this process: the
+package's training engine. Until it is ready, while another thread uses it, if it fails or has
+ended, and everywhere with ``PGMM_UPDATE_WORKER=0``, updates run whole in this process: the
 results are the same either way, only the time differs.
 """
 
@@ -190,9 +190,12 @@ _shared_lock = threading.Lock()
 
 
 def shared_worker() -> UpdateWorker | None:
-    """This process's update worker, started at the first call (None if no process can be
-    started); it stops when this process exits."""
+    """This process's update worker, started at the first call; it stops when this process
+    exits. None if no process can be started, or if the environment variable
+    ``PGMM_UPDATE_WORKER`` is ``0`` (every update then runs in this process: the same results)."""
     global _shared
+    if os.environ.get("PGMM_UPDATE_WORKER", "1").strip() == "0":
+        return None
     with _shared_lock:
         if _shared is None:
             try:
