@@ -141,7 +141,7 @@ def test_a_worker_that_ended_leaves_updates_whole_with_a_warning():
     worker = _ready(UpdateWorker())
     try:
         worker._process.kill()
-        worker._process.wait()
+        worker._process.join()
         with pytest.warns(RuntimeWarning, match=r"the process ended \(exit code -9\)"):
             assert not worker.acquire()
         assert not worker.acquire()  # warned once
@@ -153,7 +153,8 @@ def test_a_worker_that_ended_leaves_updates_whole_with_a_warning():
 def test_the_worker_is_ended_by_close():
     worker = UpdateWorker()
     worker.close()
-    assert worker._process.returncode is not None
+    assert not worker._process.is_alive()
+    assert worker._process.exitcode == 0
 
 
 def test_workbench_splits_only_with_two_cores_and_outside_overlap():

@@ -11,20 +11,19 @@ A second process rather than a second thread: these minibatch steps are many sma
 torch calls, which two threads of one process mostly take in turn (the GIL, the BLAS
 library's lock; a split over two threads measured slower than the whole update, README
 "Performance"), while two processes each run at their own core's speed. The worker is started
-once per process (:func:`shared_worker`) as a fresh interpreter that imports only this
-package's training engine. Until it is ready, while another thread uses it, if it fails or has
-ended, and everywhere with ``PGMM_UPDATE_WORKER=0``, updates run whole in this process: the
-results are the same either way, only the time differs.
+once per process (:func:`shared_worker`), a fork of it that runs only the training engine's
+numpy and torch code, one thread each. Until it is ready, while another thread uses it, if it
+fails or has ended, and everywhere with ``PGMM_UPDATE_WORKER=0``, updates run whole in this
+process: the results are the same either way, only the time differs.
 """
 
 from __future__ import annotations
 
 import atexit
 import contextlib
+import multiprocessing
 import os
-import socket
-import subprocess
-import sys
+import signal
 import threading
 import traceback
 import warnings
@@ -52,23 +51,25 @@ class UpdateWorker:
     """A worker process that runs part of :func:`pgmm.ppo.ppo_update`'s steps.
 
     Pass it as ``ppo_update(..., worker=...)``. It is used by one update at a time; an update
-    that finds it busy, or not ready yet (it imports torch first, about two seconds), runs
-    whole in the calling process.
+    that finds it busy, or not ready yet, runs whole in the calling process.
     """
 
     def __init__(self) -> None:
-        # A fresh interpreter running only this module: multiprocessing's spawn would import
-        # the caller's main script again in the child (a script without a __main__ guard would
-        # run twice), and fork would copy a process that runs physics and BLAS threads.
-        ours, theirs = socket.socketpair()
-        with theirs:
-            self._process = subprocess.Popen(
-                [sys.executable, "-c", _CHILD, str(theirs.fileno())],
-                pass_fds=(theirs.fileno(),),
-                stdin=subprocess.DEVNULL,
-                env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)},
+        # A fork of this process, which has imported torch and this module already (a fresh
+        # interpreter would spend about 1.8 s of CPU importing them, beside the run's physics;
+        # multiprocessing's spawn would also import the caller's main script again). The child
+        # runs only numpy and torch on one thread each, as PyTorch's DataLoader workers do.
+        context = multiprocessing.get_context("fork")
+        self._conn, theirs = context.Pipe()
+        self._process = context.Process(
+            target=_serve, args=(theirs, self._conn), name="pgmm-update-worker", daemon=True
+        )
+        with warnings.catch_warnings():  # Python >= 3.12 warns at any fork beside threads
+            warnings.filterwarnings(
+                "ignore", "This process .* is multi-threaded", DeprecationWarning
             )
-        self._conn = Connection(ours.detach())
+            self._process.start()
+        theirs.close()
         self._ready = False
         self._warned = False
         self._lock = threading.Lock()
@@ -134,12 +135,12 @@ class UpdateWorker:
         }
 
     def _alive(self) -> bool:
-        if self._process.poll() is None:
+        if self._process.is_alive():
             return True
         if not self._warned:
             self._warned = True
             warnings.warn(
-                f"pgmm update worker: the process ended (exit code {self._process.returncode});"
+                f"pgmm update worker: the process ended (exit code {self._process.exitcode});"
                 " PPO updates run whole in this process from now on (the same results, slower)",
                 RuntimeWarning,
                 stacklevel=4,
@@ -150,7 +151,7 @@ class UpdateWorker:
         try:
             self._conn.send(message)
         except OSError:  # the process has ended
-            self._process.wait()
+            self._process.join()
             self._alive()
             return False
         return True
@@ -159,7 +160,7 @@ class UpdateWorker:
         try:
             status, value = self._conn.recv()
         except (EOFError, OSError):  # the process has ended
-            self._process.wait()
+            self._process.join()
             self._alive()
             return None
         if status == "error":  # the rows are updated here instead: a real error is raised here
@@ -174,14 +175,13 @@ class UpdateWorker:
 
     def close(self) -> None:
         """Stop the worker process."""
-        if self._process.poll() is None:
+        if self._process.is_alive():
             with contextlib.suppress(OSError):
                 self._conn.send(None)
-            try:
-                self._process.wait(5.0)
-            except subprocess.TimeoutExpired:
+            self._process.join(5.0)
+            if self._process.is_alive():
                 self._process.kill()
-                self._process.wait()
+                self._process.join()
         self._conn.close()
 
 
@@ -200,7 +200,7 @@ def shared_worker() -> UpdateWorker | None:
         if _shared is None:
             try:
                 _shared = UpdateWorker()
-            except OSError:  # no processes or file descriptors left
+            except (AssertionError, OSError):  # a daemonic parent, no processes left
                 return None
             atexit.register(_shared.close)
         return _shared
@@ -291,16 +291,13 @@ def _write_back(
         load_optimizer_policy_state(optimizer, r, tensors)
 
 
-_CHILD = "import sys; from pgmm.update_worker import _serve; _serve(int(sys.argv[1]))"
-
-
-def _serve(fd: int) -> None:
+def _serve(conn: Connection, parent_end: Connection) -> None:
     from threadpoolctl import threadpool_limits
 
-    conn = Connection(fd)
+    parent_end.close()  # this process's copy of the parent's end: EOF here when the parent goes
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     torch.set_num_threads(1)
     with threadpool_limits(limits=1, user_api="blas"):
-        make_optimizer(StackedPolicy(1, 1, 1, 1), _default_config())  # torch.optim's imports
         parts = _Parts()
         conn.send(("ready", None))
         while True:
@@ -314,9 +311,3 @@ def _serve(fd: int) -> None:
                 conn.send(("ok", parts.update(message)))
             except Exception:
                 conn.send(("error", traceback.format_exc()))
-
-
-def _default_config() -> PPOConfig:
-    from pgmm.config import PPOConfig
-
-    return PPOConfig()
