@@ -24,6 +24,7 @@ import contextlib
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import traceback
 import warnings
@@ -191,10 +192,12 @@ _shared_lock = threading.Lock()
 
 def shared_worker() -> UpdateWorker | None:
     """This process's update worker, started at the first call; it stops when this process
-    exits. None if no process can be started, or if the environment variable
+    exits. None if no process can be started, off Linux, or if the environment variable
     ``PGMM_UPDATE_WORKER`` is ``0`` (every update then runs in this process: the same results)."""
     global _shared
     if os.environ.get("PGMM_UPDATE_WORKER", "1").strip() == "0":
+        return None
+    if sys.platform != "linux":  # fork is missing (Windows) or unsafe beside threads (macOS)
         return None
     with _shared_lock:
         if _shared is None:
