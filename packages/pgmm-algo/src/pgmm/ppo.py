@@ -52,6 +52,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PPOBatch",
+    "PartUpdater",
     "clip_grad_norm_per_policy_",
     "gae",
     "linear_lr",
@@ -62,6 +63,7 @@ __all__ = [
     "optimizer_policy_state",
     "ppo_update",
     "scalarise",
+    "update_steps",
 ]
 
 _ADV_EPS = 1e-8  # added to the advantage std, as CleanRL

@@ -106,30 +106,22 @@ class UpdateWorker:
         worker fails, its rows are updated here after ours (the same numbers again)."""
         k = policy.num_policies
         here = k - k // 2
-        try:
-            sent = self._send(
-                _part_message(
-                    policy, optimizer, range(here, k), data, orders, config, learning_rate, size
-                )
-            )
+
+        def part(rows: range) -> dict[str, Any]:
+            return _part_message(policy, optimizer, rows, data, orders, config, learning_rate, size)
+
+        try:  # the lock also guards this side's stacks (self._parts)
+            sent = self._send(part(range(here, k)))
             try:
-                ours = self._parts.update(
-                    _part_message(
-                        policy, optimizer, range(here), data, orders, config, learning_rate, size
-                    )
-                )
+                ours = self._parts.update(part(range(here)))
             finally:
                 theirs = self._result() if sent else None  # off the pipe, whatever happened
+            if theirs is None:
+                theirs = self._parts.update(part(range(here, k)))
         finally:
             self._lock.release()
-        if theirs is None:
-            theirs = self._parts.update(
-                _part_message(
-                    policy, optimizer, range(here, k), data, orders, config, learning_rate, size
-                )
-            )
-        for part in (ours, theirs):
-            _write_back(policy, optimizer, part)
+        for result in (ours, theirs):
+            _write_back(policy, optimizer, result)
         return {
             name: np.concatenate([ours["stats"][name], theirs["stats"][name]])
             for name in ours["stats"]
