@@ -5,10 +5,22 @@ import pytest
 import torch
 
 from pgmm.nets import StackedPolicy
+from pgmm.ppo import PPOBatch
 
 # One intra-op thread, as the package's default config: faster for these small networks on a
 # shared machine, and the results do not depend on the thread count.
 torch.set_num_threads(1)
+
+
+def random_batch(k, s, generator, obs_dim=4, act_dim=2, m=2) -> PPOBatch:
+    """K policies' worth of S random PPO samples (float64 observations, as from rollouts)."""
+    return PPOBatch(
+        obs=torch.randn(k, s, obs_dim, generator=generator, dtype=torch.float64),
+        actions=torch.randn(k, s, act_dim, generator=generator),
+        log_prob=torch.randn(k, s, generator=generator) - 2.5,
+        advantages=torch.randn(k, s, generator=generator),
+        returns=torch.randn(k, s, m, generator=generator),
+    )
 
 
 def make_constant_policy(directions, *, reward_dim: int = 2) -> StackedPolicy:

@@ -26,6 +26,7 @@ from pgmm.ppo import (
 )
 from pgmm.rollout import RolloutCollector
 from tests.algo import reference
+from tests.algo.conftest import random_batch
 from tests.algo.toy_env import make_toy_vector_env
 
 
@@ -264,16 +265,6 @@ def test_batch_merge_policies_and_shape_checks():
 
 
 # ---------------------------------------------------------------------------- the update
-def _random_batch(k, s, generator, obs_dim=4, act_dim=2, m=2):
-    return PPOBatch(
-        obs=torch.randn(k, s, obs_dim, generator=generator, dtype=torch.float64),
-        actions=torch.randn(k, s, act_dim, generator=generator),
-        log_prob=torch.randn(k, s, generator=generator) - 2.5,
-        advantages=torch.randn(k, s, generator=generator),
-        returns=torch.randn(k, s, m, generator=generator),
-    )
-
-
 @pytest.mark.parametrize("normalize_advantages", [True, False])
 def test_one_update_step_follows_the_autograd_gradient_of_ppo_loss(normalize_advantages):
     # One epoch of one minibatch (order does not matter for a mean): the hand-written gradient
@@ -289,7 +280,7 @@ def test_one_update_step_follows_the_autograd_gradient_of_ppo_loss(normalize_adv
     )
     policy = StackedPolicy(3, 4, 2, 2, init_log_std=-0.5, generator=g)
     policy.update_obs_normalizer(torch.randn(3, 50, 4, generator=g))
-    batch = _random_batch(3, 64, g)
+    batch = random_batch(3, 64, g)
     oracle = policy.copy()
 
     ppo_update(policy, make_optimizer(policy, config), batch, config=config, learning_rate=1e-3)
@@ -318,7 +309,7 @@ def test_update_of_a_stack_equals_updates_of_each_policy_alone():
     g = torch.Generator().manual_seed(1)
     config = PPOConfig(update_epochs=3, num_minibatches=1, max_grad_norm=0.05)
     stack = StackedPolicy(2, 4, 2, 2, generator=g)
-    batch = _random_batch(2, 32, g)
+    batch = random_batch(2, 32, g)
     batch = PPOBatch(
         batch.obs,
         batch.actions,
@@ -351,7 +342,7 @@ def test_update_accepts_a_batch_broadcast_from_one_policy():
     g = torch.Generator().manual_seed(4)
     config = PPOConfig(update_epochs=1, num_minibatches=1)
     copies = StackedPolicy(1, 4, 2, 2, generator=g).replicate(3)
-    one = _random_batch(1, 32, g)
+    one = random_batch(1, 32, g)
     shared = PPOBatch(
         *(
             t.expand(3, *t.shape[1:])
@@ -369,7 +360,7 @@ def test_update_rejects_foreign_optimizer_and_tiny_batches():
         ppo_update(
             policy,
             make_optimizer(other, PPOConfig()),
-            _random_batch(1, 64, g),
+            random_batch(1, 64, g),
             config=PPOConfig(),
             learning_rate=1e-3,
         )
@@ -377,7 +368,7 @@ def test_update_rejects_foreign_optimizer_and_tiny_batches():
         ppo_update(
             policy,
             make_optimizer(policy, PPOConfig()),
-            _random_batch(1, 40, g),
+            random_batch(1, 40, g),
             config=PPOConfig(),
             learning_rate=1e-3,
         )
@@ -388,7 +379,7 @@ def test_optimizer_state_per_policy_round_trip_and_zero_grad_is_harmless():
     config = PPOConfig(update_epochs=1, num_minibatches=2)
     policy = StackedPolicy(2, 4, 2, 2, generator=g)
     optimizer = make_optimizer(policy, config)
-    ppo_update(policy, optimizer, _random_batch(2, 16, g), config=config, learning_rate=1e-3)
+    ppo_update(policy, optimizer, random_batch(2, 16, g), config=config, learning_rate=1e-3)
     state = optimizer_policy_state(optimizer, 1)
     assert float(state["step"]) == 2.0
     assert state["exp_avg"].shape == (policy.flat_parameters.shape[1],)
@@ -397,7 +388,7 @@ def test_optimizer_state_per_policy_round_trip_and_zero_grad_is_harmless():
     load_optimizer_policy_state(fresh, 0, state)
     torch.testing.assert_close(optimizer_policy_state(fresh, 0)["exp_avg_sq"], state["exp_avg_sq"])
     optimizer.zero_grad()  # detaches the gradient buffer; the next update must reattach it
-    ppo_update(policy, optimizer, _random_batch(2, 16, g), config=config, learning_rate=1e-3)
+    ppo_update(policy, optimizer, random_batch(2, 16, g), config=config, learning_rate=1e-3)
     assert policy.policy_parameters[0].grad is not None
     assert float(optimizer_policy_state(optimizer, 0)["step"]) == 4.0
 

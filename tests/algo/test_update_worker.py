@@ -15,6 +15,7 @@ from pgmm.nets import StackedPolicy
 from pgmm.ppo import PPOBatch, make_optimizer, ppo_update
 from pgmm.update_worker import UpdateWorker, shared_worker
 from pgmm.workbench import Workbench
+from tests.algo.conftest import random_batch
 
 OBS, ACT, M, S = 5, 2, 2, 64
 CONFIG = PPOConfig(num_minibatches=4, update_epochs=3)
@@ -37,14 +38,7 @@ def worker():
 
 
 def _batch(k: int, seed: int) -> PPOBatch:
-    g = torch.Generator().manual_seed(seed)
-    return PPOBatch(
-        obs=torch.randn(k, S, OBS, generator=g, dtype=torch.float64),
-        actions=torch.randn(k, S, ACT, generator=g),
-        log_prob=torch.randn(k, S, generator=g) - 3.0,
-        advantages=torch.randn(k, S, generator=g),
-        returns=torch.randn(k, S, M, generator=g),
-    )
+    return random_batch(k, S, torch.Generator().manual_seed(seed), obs_dim=OBS, act_dim=ACT, m=M)
 
 
 def _train(k: int, worker: UpdateWorker | None, updates: int = 2) -> dict[str, object]:
