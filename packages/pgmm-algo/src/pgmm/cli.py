@@ -642,7 +642,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 _THREADS_HELP = (
     "physics threads of the run's vector envs (default: the CPUs this machine has, up to the "
-    "env copies)"
+    "env copies); with 2 or more the run also evaluates beside its PPO updates and updates "
+    "half of a stack in a worker process, with 1 it keeps to one core"
 )
 
 # A resumed run may change these (neither changes its results); every other setting is fixed.

@@ -281,7 +281,9 @@ class RunConfig:
         default=None,
         metadata=_doc(
             "physics threads of each vector env (None: the CPUs this process may use, up to "
-            "the env copies); results do not depend on it, so a resumed run may change it"
+            "the env copies; 2 or more also let evaluation run beside PPO updates and half of "
+            "a stack update in a worker process); results do not depend on it, so a resumed "
+            "run may change it"
         ),
     )
 
