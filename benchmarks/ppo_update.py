@@ -293,11 +293,7 @@ def split_updates(repeats: int) -> list[tuple[float, float]]:
 
     worker = shared_worker()
     assert worker is not None
-    deadline = time.monotonic() + 120
-    while not worker.acquire():  # wait until it has started
-        assert time.monotonic() < deadline, "the update worker did not start"
-        time.sleep(0.05)
-    worker._lock.release()
+    assert worker.wait_ready(120.0), "the update worker did not start"
     generator = torch.Generator().manual_seed(0)
     best = []
     for _, k, samples, epochs in ITERATION_UPDATES:

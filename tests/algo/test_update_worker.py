@@ -4,7 +4,6 @@ with the numbers of the whole update, bit for bit (a real worker process in ever
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import numpy as np
 import pytest
@@ -22,11 +21,7 @@ CONFIG = PPOConfig(num_minibatches=4, update_epochs=3)
 
 
 def _ready(worker: UpdateWorker, timeout: float = 120.0) -> UpdateWorker:
-    deadline = time.monotonic() + timeout
-    while not worker.acquire():
-        assert time.monotonic() < deadline, "the update worker did not start"
-        time.sleep(0.05)
-    worker._lock.release()
+    assert worker.wait_ready(timeout), "the update worker did not start"
     return worker
 
 
@@ -84,14 +79,17 @@ def _assert_same(ours: dict[str, object], theirs: dict[str, object]) -> None:
 
 
 def _counting(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """The K of every update the worker took part in."""
     calls: list[int] = []
-    split = UpdateWorker.split_update_steps
+    update_steps = UpdateWorker.update_steps
 
     def counted(self, policy, *args):  # type: ignore[no-untyped-def]
-        calls.append(policy.num_policies)
-        return split(self, policy, *args)
+        stats = update_steps(self, policy, *args)
+        if stats is not None:
+            calls.append(policy.num_policies)
+        return stats
 
-    monkeypatch.setattr(UpdateWorker, "split_update_steps", counted)
+    monkeypatch.setattr(UpdateWorker, "update_steps", counted)
     return calls
 
 
@@ -105,11 +103,8 @@ def test_a_split_update_is_the_whole_update_bit_for_bit(worker, monkeypatch, k):
 def test_one_policy_or_a_busy_worker_means_the_whole_update_here(worker, monkeypatch):
     calls = _counting(monkeypatch)
     _assert_same(_train(1, worker), _train(1, None))
-    assert worker.acquire()  # busy: held by another update
-    try:
+    with worker._lock:  # busy: held by another update
         _assert_same(_train(3, worker), _train(3, None))
-    finally:
-        worker._lock.release()
     assert calls == []
 
 
@@ -137,8 +132,8 @@ def test_a_worker_that_ended_leaves_updates_whole_with_a_warning():
         worker._process.kill()
         worker._process.join()
         with pytest.warns(RuntimeWarning, match=r"the process ended \(exit code -9\)"):
-            assert not worker.acquire()
-        assert not worker.acquire()  # warned once
+            assert not worker.wait_ready(0.0)
+        assert not worker.wait_ready(0.0)  # warned once
         _assert_same(_train(3, worker), _train(3, None))
     finally:
         worker.close()

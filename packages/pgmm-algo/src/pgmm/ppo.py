@@ -408,11 +408,7 @@ class PartUpdater(Protocol):
     """Runs part of a stack's :func:`update_steps` elsewhere meanwhile
     (:class:`pgmm.update_worker.UpdateWorker`)."""
 
-    def acquire(self) -> bool:
-        """Reserve it for one update if it can take one now; never waits."""
-        ...
-
-    def split_update_steps(
+    def update_steps(
         self,
         policy: StackedPolicy,
         optimizer: torch.optim.Optimizer,
@@ -421,8 +417,9 @@ class PartUpdater(Protocol):
         config: PPOConfig,
         learning_rate: float,
         size: int,
-    ) -> dict[str, np.ndarray]:
-        """:func:`update_steps`, part of the rows here and part there; releases it."""
+    ) -> dict[str, np.ndarray] | None:
+        """:func:`update_steps`, part of the rows here and part there; None, with nothing
+        done, if it cannot take this update now."""
         ...
 
 
@@ -503,10 +500,10 @@ def _ppo_update(
         torch.rand(k, s, generator=generator).argsort(dim=1).numpy()
         for _ in range(config.update_epochs)
     ]
-    if worker is not None and k > 1 and worker.acquire():
-        return worker.split_update_steps(
-            policy, optimizer, data, orders, config, learning_rate, size
-        )
+    if worker is not None:
+        stats = worker.update_steps(policy, optimizer, data, orders, config, learning_rate, size)
+        if stats is not None:
+            return stats
     return update_steps(policy, optimizer, data, orders, config, learning_rate, size)
 
 

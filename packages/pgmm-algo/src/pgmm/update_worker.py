@@ -76,21 +76,12 @@ class UpdateWorker:
         self._lock = threading.Lock()
         self._parts = _Parts()
 
-    def acquire(self) -> bool:
-        """Reserve the worker for one update if it is ready and idle; never waits."""
-        if not self._lock.acquire(blocking=False):
-            return False
-        if not self._ready and self._alive() and self._conn.poll():
-            try:
-                self._ready = self._conn.recv() == ("ready", None)
-            except (EOFError, OSError):
-                self._ready = False
-        if self._ready and self._alive():
-            return True
-        self._lock.release()
-        return False
+    def wait_ready(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` seconds for the worker to have started; True if it has."""
+        with self._lock:
+            return self._take_ready(timeout)
 
-    def split_update_steps(
+    def update_steps(
         self,
         policy: StackedPolicy,
         optimizer: torch.optim.Optimizer,
@@ -99,18 +90,23 @@ class UpdateWorker:
         config: PPOConfig,
         learning_rate: float,
         size: int,
-    ) -> dict[str, np.ndarray]:
+    ) -> dict[str, np.ndarray] | None:
         """:func:`pgmm.ppo.update_steps` with rows ``K - K // 2`` onward in the worker and the
         others here, each on copies of the rows (parameters and Adam states) written back at
-        the end; call after :meth:`acquire` returned True (this releases the worker). If the
-        worker fails, its rows are updated here after ours (the same numbers again)."""
+        the end; None, with nothing done, if K is 1 or the worker is busy or not ready (the
+        caller then runs the steps itself). If the worker fails, its rows are updated here
+        after ours (the same numbers again)."""
         k = policy.num_policies
+        if k < 2 or not self._lock.acquire(blocking=False):
+            return None
         here = k - k // 2
 
         def part(rows: range) -> dict[str, Any]:
             return _part_message(policy, optimizer, rows, data, orders, config, learning_rate, size)
 
         try:  # the lock also guards this side's stacks (self._parts)
+            if not self._take_ready(0.0):
+                return None
             sent = self._send(part(range(here, k)))
             try:
                 ours = self._parts.update(part(range(here)))
@@ -126,6 +122,15 @@ class UpdateWorker:
             name: np.concatenate([ours["stats"][name], theirs["stats"][name]])
             for name in ours["stats"]
         }
+
+    def _take_ready(self, timeout: float) -> bool:
+        # with the lock held: read the worker's "ready" if it has come within timeout
+        if not self._ready and self._alive() and self._conn.poll(timeout):
+            try:
+                self._ready = self._conn.recv() == ("ready", None)
+            except (EOFError, OSError):
+                self._ready = False
+        return self._ready and self._alive()
 
     def _alive(self) -> bool:
         if self._process.is_alive():
@@ -252,9 +257,7 @@ class _Parts:
         policy, optimizer = self._stacks[key]
         with torch.no_grad():
             policy.flat_parameters.copy_(torch.from_numpy(flat))
-        for r, state in enumerate(message["adam"]):
-            tensors = {name: torch.from_numpy(value) for name, value in state.items()}
-            load_optimizer_policy_state(optimizer, r, tensors)
+        _load_states(optimizer, range(len(flat)), message["adam"])
         stats = update_steps(
             policy,
             optimizer,
@@ -281,7 +284,14 @@ def _write_back(
     with torch.no_grad():
         policy.flat_parameters[rows_of].copy_(torch.from_numpy(part["flat"]))
         policy.flat_gradients[rows_of].copy_(torch.from_numpy(part["grad"]))
-    for r, state in zip(rows, part["adam"], strict=True):
+    _load_states(optimizer, rows, part["adam"])
+
+
+def _load_states(
+    optimizer: torch.optim.Optimizer, rows: range, states: list[dict[str, np.ndarray]]
+) -> None:
+    # the Adam states of _state_arrays, back into the optimiser's policies at rows
+    for r, state in zip(rows, states, strict=True):
         tensors = {name: torch.from_numpy(value) for name, value in state.items()}
         load_optimizer_policy_state(optimizer, r, tensors)
 

@@ -256,7 +256,7 @@ class Workbench:
         as ``pgmm bench`` runs side by side and Ray tasks are) or one CPU runs the two in turn,
         background first (an error there stops it), so that it uses one core.
         """
-        if physics_threads(self.run.threads, 2) < 2:  # the run's thread budget, capped at 2
+        if not self._has_second_core():
             return background(), foreground()
         if self._background is None:
             self._background = ThreadPoolExecutor(1, thread_name_prefix="pgmm-background")
@@ -330,9 +330,13 @@ class Workbench:
         # unless :meth:`overlap` has given the second core to an evaluation (measured: Algorithm
         # 3's step took 118 ms split beside it, 105 ms whole); a run given one thread (side by
         # side with others, a Ray task) keeps to its core.
-        if self._overlapping or physics_threads(self.run.threads, 2) < 2:
+        if self._overlapping or not self._has_second_core():
             return None
         return shared_worker()
+
+    def _has_second_core(self) -> bool:
+        # the run's thread budget (threads, else the CPUs it may use), capped at 2
+        return physics_threads(self.run.threads, 2) >= 2
 
     def ppo_iteration(
         self,
